@@ -8,15 +8,12 @@ from analytic.chain import Chain, Singularity, SingularityKind
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import AssemblyError, ParameterError, SimValidateError, SingularityError
 from analytic.four_bar import FourBar, GrashofClass
-from analytic.kinds import KINDS, ChainKind, kind_of, make_chain, parameter_units
-from analytic.series import Series, branches
+from analytic.series import Series
 from analytic.slider_crank import SliderCrank
 
 __all__ = [
-    "KINDS",
     "AssemblyError",
     "Chain",
-    "ChainKind",
     "CylinderCrank",
     "FourBar",
     "GrashofClass",
@@ -27,8 +24,4 @@ __all__ = [
     "SingularityError",
     "SingularityKind",
     "SliderCrank",
-    "branches",
-    "kind_of",
-    "make_chain",
-    "parameter_units",
 ]

@@ -13,7 +13,7 @@ and `sim_validate` (which compares simulated rates with `jacobian`).
 from __future__ import annotations
 
 import enum
-from typing import NamedTuple, Protocol, TypeVar
+from typing import Any, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -90,8 +90,15 @@ class Chain(Protocol[B_contra]):
         """The chain's parameters by name, in SI units [m, rad]."""
         ...
 
-    def input_range(self) -> tuple[float, float]:
-        """Closed interval of the input over which the chain assembles (on any branch)."""
+    def input_range(self, *, branch: B_contra | None = None) -> tuple[float, float]:
+        """Closed interval of the input over which the chain assembles on `branch`; with
+        no branch, on every branch (a simple chain assembles over the same interval on
+        both; a composed one may not, and raises ParameterError if no interval is common)."""
+        ...
+
+    def branches(self) -> tuple[Any, ...]:
+        """Every value the `branch` argument can take: (1, -1) for a simple chain, pairs
+        for chains in series."""
         ...
 
     def pose(self, x: ArrayLike, *, branch: B_contra) -> dict[str, FloatArray]:
@@ -110,6 +117,14 @@ class Chain(Protocol[B_contra]):
     def singularities(self, *, branch: B_contra) -> tuple[Singularity, ...]:
         """The singular configurations within `input_range`, sorted by input."""
         ...
+
+
+SIMPLE_BRANCHES = (1, -1)
+
+
+def wrap_angle(angle: ArrayLike) -> FloatArray:
+    """`angle` [rad] reduced into [-pi, pi)."""
+    return np.asarray(np.mod(np.asarray(angle) + np.pi, 2.0 * np.pi) - np.pi, dtype=np.float64)
 
 
 def as_float_array(x: ArrayLike, name: str) -> FloatArray:

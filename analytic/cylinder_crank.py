@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from analytic.chain import (
+    SIMPLE_BRANCHES,
     FloatArray,
     Singularity,
     SingularityKind,
@@ -72,9 +73,14 @@ class CylinderCrank:
 
     # --- displacement -------------------------------------------------------------
 
-    def input_range(self) -> tuple[float, float]:
+    def branches(self) -> tuple[int, ...]:
+        return SIMPLE_BRANCHES
+
+    def input_range(self, *, branch: int | None = None) -> tuple[float, float]:
         """Stroke [s_min, s_max] [m]. |PQ| runs over [|l1 - l2|, l1 + l2]; s^2 = |PQ|^2 - e^2,
         so s_min = 0 when |e| >= |l1 - l2| (the J = 0 configuration is reachable)."""
+        if branch is not None:
+            check_branch(branch)  # the same interval on both branches
         d_min = abs(self.l1 - self.l2)
         d_max = self.l1 + self.l2
         e2 = self.e**2

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from analytic.chain import (
     RANGE_SLACK,
+    SIMPLE_BRANCHES,
     FloatArray,
     Singularity,
     SingularityKind,
@@ -132,7 +133,10 @@ class FourBar:
         a_minus = float(np.arccos(c_minus)) if c_minus <= 1.0 else None
         return a_plus, a_minus
 
-    def input_range(self) -> tuple[float, float]:
+    def branches(self) -> tuple[int, ...]:
+        return SIMPLE_BRANCHES
+
+    def input_range(self, *, branch: int | None = None) -> tuple[float, float]:
         """Interval of theta2 [rad] over which the chain assembles (on both branches).
 
         From c+ <= cos theta2 <= c- (see `_cos_limits`), with a+- the limit angles:
@@ -143,6 +147,8 @@ class FourBar:
         - both (two disjoint intervals [a-, a+] and [-a+, -a-], mirror images of each
           other in the ground line): [a-, a+], the one with the crank above the ground.
         """
+        if branch is not None:
+            check_branch(branch)  # the same interval on both branches
         a_plus, a_minus = self._limits()
         lo = -np.pi if a_minus is None or a_minus == 0.0 else a_minus
         if a_plus is None or a_plus == np.pi:

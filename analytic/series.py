@@ -25,7 +25,7 @@ import functools
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,10 +37,12 @@ from analytic.chain import (
     Singularity,
     as_float_array,
     check_finite,
+    wrap_angle,
 )
 from analytic.errors import AssemblyError, ParameterError
 
-PREFIX = "out."
+# Names of the second chain's coordinates and points in the series: "out.theta4".
+SECOND_PREFIX = "out."
 TWO_PI = 2.0 * np.pi
 
 # Samples of the first chain's input range on which the ends of the assembly range, and
@@ -54,13 +56,6 @@ GRID_POINTS = 2049
 BISECTION_STEPS = 64
 
 
-def branches(chain: object) -> list[Any]:
-    """Every branch value of `chain`: +1 and -1 for a simple chain, pairs for a Series."""
-    if isinstance(chain, Series):
-        return [(b1, b2) for b1 in branches(chain.first) for b2 in branches(chain.second)]
-    return [1, -1]
-
-
 def _split(branch: object) -> tuple[Any, Any]:
     if not (isinstance(branch, Sequence) and not isinstance(branch, str) and len(branch) == 2):
         raise ParameterError(
@@ -70,11 +65,6 @@ def _split(branch: object) -> tuple[Any, Any]:
     return branch[0], branch[1]
 
 
-def _wrap(angle: FloatArray) -> FloatArray:
-    """angle reduced into [-pi, pi)."""
-    return np.asarray(np.mod(angle + np.pi, TWO_PI) - np.pi, dtype=np.float64)
-
-
 def _angle_roots(
     fun: Callable[[FloatArray], FloatArray], lo: float, hi: float, *, tol: float
 ) -> list[float]:
@@ -82,14 +72,14 @@ def _angle_roots(
     the wrapped angle on a grid of GRID_POINTS (skipping the jumps of the wrap at +-pi),
     refined by bisection, plus the ends where |fun| <= tol. Sorted, exact to round-off."""
     x = np.linspace(lo, hi, GRID_POINTS)
-    g = _wrap(fun(x))
+    g = wrap_angle(fun(x))
     sign_change = (np.sign(g[:-1]) != np.sign(g[1:])) & (np.abs(g[:-1] - g[1:]) < np.pi)
     interior = sign_change & (g[:-1] != 0.0)  # a grid point exactly at 0 is taken below
     a, b = x[:-1][interior], x[1:][interior]
     ga = g[:-1][interior]
     for _ in range(BISECTION_STEPS):
         m = 0.5 * (a + b)
-        gm = _wrap(fun(m))
+        gm = wrap_angle(fun(m))
         left = np.sign(gm) == np.sign(ga)
         a, ga = np.where(left, m, a), np.where(left, gm, ga)
         b = np.where(left, b, m)
@@ -115,13 +105,14 @@ class Series:
     first: Chain[Any]
     second: Chain[Any]
     alpha: float  # angle of the second's ground line in the first's frame [rad]
+    # The name the kind records know this series by ("excavator" for a cylinder crank
+    # driving a four-bar); a series built by hand is just a "series".
+    kind: str = "series"
     # Memo of the numerically found assembly ranges and singularities, by branch: a chain
     # is immutable, and each costs a grid search plus bisection (~15 ms).
     _cache: dict[Any, Any] = field(
         default_factory=dict, init=False, repr=False, compare=False, hash=False
     )
-
-    kind: ClassVar[str] = "series"
 
     def __post_init__(self) -> None:
         if self.first.output_unit != "rad" or self.second.input_unit != "rad":
@@ -133,7 +124,7 @@ class Series:
                 f"an angular input second)"
             )
         check_finite(alpha=self.alpha)
-        if all(self._range(b1) is None for b1 in branches(self.first)):
+        if all(self._range(b1) is None for b1 in self.first.branches()):
             lo, hi = self.first.input_range()
             raise ParameterError(
                 f"series chain cannot assemble: over the first's input range "
@@ -141,6 +132,10 @@ class Series:
                 f"input range {self.second.input_range()} with alpha = {self.alpha:.6g} rad; "
                 f"change alpha or the second's lengths"
             )
+
+    def branches(self) -> tuple[Any, ...]:
+        """Pairs (b1, b2) of the first's and the second's branches."""
+        return tuple((b1, b2) for b1 in self.first.branches() for b2 in self.second.branches())
 
     # --- names --------------------------------------------------------------------
 
@@ -150,7 +145,7 @@ class Series:
 
     @property
     def output_name(self) -> str:
-        return PREFIX + self.second.output_name
+        return SECOND_PREFIX + self.second.output_name
 
     @property
     def input_unit(self) -> str:
@@ -162,11 +157,11 @@ class Series:
 
     @property
     def output_pivot(self) -> str:
-        return PREFIX + self.second.output_pivot
+        return SECOND_PREFIX + self.second.output_pivot
 
     def parameters(self) -> dict[str, float]:
         out = dict(self.first.parameters())
-        out.update({PREFIX + k: v for k, v in self.second.parameters().items()})
+        out.update({SECOND_PREFIX + k: v for k, v in self.second.parameters().items()})
         out["alpha"] = self.alpha
         return out
 
@@ -234,7 +229,10 @@ class Series:
         lo1, hi1 = self.first.input_range()
         for _ in range(8):
             theta = float(self._second_input(np.array(x), b1))
-            d_lo, d_hi = float(_wrap(np.array(theta - lo2))), float(_wrap(np.array(theta - hi2)))
+            d_lo, d_hi = (
+                float(wrap_angle(np.array(theta - lo2))),
+                float(wrap_angle(np.array(theta - hi2))),
+            )
             if (d_lo <= 0.0) if abs(d_lo) <= abs(d_hi) else (d_hi >= 0.0):
                 break
             nxt = float(np.nextafter(x, toward))
@@ -256,7 +254,7 @@ class Series:
                     f"second never reaches its input range; use another branch"
                 )
             return rng
-        ranges = [self._range(b1) for b1 in branches(self.first)]
+        ranges = [self._range(b1) for b1 in self.first.branches()]
         los = [r[0] for r in ranges if r is not None]
         his = [r[1] for r in ranges if r is not None]
         if len(los) < len(ranges) or max(los) > min(his):
@@ -287,7 +285,7 @@ class Series:
         p1 = self.first.pose(xa, branch=b1)
         theta = np.asarray(p1[self.first.output_name] - self.alpha, dtype=np.float64)
         p2 = self._second("pose", theta, b2)
-        return {**p1, **{PREFIX + k: v for k, v in p2.items()}}
+        return {**p1, **{SECOND_PREFIX + k: v for k, v in p2.items()}}
 
     def jacobian(self, x: ArrayLike, *, branch: object) -> dict[str, FloatArray]:
         """d(coordinate)/d(input): the first's ratios, then the second's times the first's
@@ -300,8 +298,10 @@ class Series:
         theta = self._second_input(xa, b1)
         j2 = self._second("jacobian", theta, b2)
         out = dict(j1)
-        out[PREFIX + self.second.input_name] = rate
-        out.update({PREFIX + k: np.asarray(v * rate, dtype=np.float64) for k, v in j2.items()})
+        out[SECOND_PREFIX + self.second.input_name] = rate
+        out.update(
+            {SECOND_PREFIX + k: np.asarray(v * rate, dtype=np.float64) for k, v in j2.items()}
+        )
         return out
 
     def points(self, x: ArrayLike, *, branch: object) -> dict[str, FloatArray]:
@@ -316,7 +316,7 @@ class Series:
         out = dict(p1)
         for k, v in p2.items():
             turned = np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
-            out[PREFIX + k] = pivot + turned
+            out[SECOND_PREFIX + k] = pivot + turned
         return out
 
     # --- singularities ------------------------------------------------------------
@@ -348,10 +348,3 @@ class Series:
             value = float(self.pose(np.clip(x, lo, hi), branch=branch)[self.output_name])
             out.append(Singularity(kind, x, value, desc))
         return tuple(sorted(out, key=lambda s: s.input))
-
-
-def assembly_range(chain: Chain[Any], branch: Any) -> tuple[float, float]:
-    """The input interval over which `chain` assembles on `branch`: a series chain's range
-    depends on the branch of its first chain, a simple chain's does not."""
-    lo, hi = chain.input_range(branch=branch) if isinstance(chain, Series) else chain.input_range()
-    return float(lo), float(hi)

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from analytic.chain import (
     RANGE_SLACK,
+    SIMPLE_BRANCHES,
     FloatArray,
     Singularity,
     SingularityKind,
@@ -88,11 +89,16 @@ class SliderCrank:
         x_in = float(np.sqrt((gap - abs(ae)) * (gap + abs(ae)))) if abs(ae) < gap else None
         return x_out, x_in
 
-    def input_range(self) -> tuple[float, float]:
+    def branches(self) -> tuple[int, ...]:
+        return SIMPLE_BRANCHES
+
+    def input_range(self, *, branch: int | None = None) -> tuple[float, float]:
         """Stroke [x_min, x_max] [m] (module docstring for x_out, x_in): [x_in, x_out] when
         |e| < |l2 - l3| (the usual slider-crank; the mirror stroke [-x_out, -x_in], the
         slider to the left of O, is a separate assembly not modelled), else
         [-x_out, x_out]. Both ends are dead centres."""
+        if branch is not None:
+            check_branch(branch)  # the same interval on both branches
         x_out, x_in = self._ends()
         lo = -x_out if x_in is None else x_in
         return lo * self._scale, x_out * self._scale

@@ -11,7 +11,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from mjcf.builder import BuiltModel, build_spec, default_stroke, new_model, write_model
+    from mjcf.builder import BuiltModel, build_spec, new_model
     from mjcf.bundled import BUNDLED, BundledModel, bundled_path
     from mjcf.constraints import equality_jacobian, loop_residual, mobility, null_vector
     from mjcf.custom_fields import read_metadata, write_metadata
@@ -22,6 +22,7 @@ if TYPE_CHECKING:
         ModelFileError,
         ModelGeometryError,
     )
+    from mjcf.kinds import KINDS, KindRecord, make_chain
     from mjcf.loader import LoadedModel, load_model, load_spec, loaded_from_spec, validate
     from mjcf.measure import (
         MeasuredGeometry,
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
         set_pose,
     )
     from mjcf.metadata import JointMap, Loop, ModelMetadata
+    from mjcf.strokes import default_stroke
     from mjcf.xml_writer import to_xml
 
 _LAZY = {
@@ -39,10 +41,12 @@ _LAZY = {
     "BundledModel": "mjcf.bundled",
     "build_spec": "mjcf.builder",
     "bundled_path": "mjcf.bundled",
-    "default_stroke": "mjcf.builder",
+    "default_stroke": "mjcf.strokes",
+    "KINDS": "mjcf.kinds",
+    "KindRecord": "mjcf.kinds",
+    "make_chain": "mjcf.kinds",
     "new_model": "mjcf.builder",
     "to_xml": "mjcf.xml_writer",
-    "write_model": "mjcf.builder",
     "equality_jacobian": "mjcf.constraints",
     "loop_residual": "mjcf.constraints",
     "mobility": "mjcf.constraints",
@@ -71,9 +75,11 @@ _LAZY = {
 
 __all__ = [
     "BUNDLED",
+    "KINDS",
     "BuiltModel",
     "BundledModel",
     "JointMap",
+    "KindRecord",
     "LoadedModel",
     "Loop",
     "MeasuredGeometry",
@@ -93,6 +99,7 @@ __all__ = [
     "load_spec",
     "loaded_from_spec",
     "loop_residual",
+    "make_chain",
     "measure_geometry",
     "mobility",
     "new_model",
@@ -102,7 +109,6 @@ __all__ = [
     "to_xml",
     "validate",
     "write_metadata",
-    "write_model",
 ]
 
 

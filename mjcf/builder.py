@@ -20,7 +20,6 @@ Geometry is never derived here: positions come from `chain.points`, angles from
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 from dataclasses import dataclass
@@ -32,13 +31,14 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import ParameterError
-from analytic.kinds import kind_of, make_chain, parameter_units
-from analytic.series import Series, assembly_range
-from mjcf.constraints import null_vector
+from mjcf.atomic import write_text
+from mjcf.constraints import effective_inertia
 from mjcf.custom_fields import write_metadata
-from mjcf.errors import ModelCompileError, names_list
+from mjcf.errors import ModelCompileError
+from mjcf.kinds import kind_record, make_chain, record_of
 from mjcf.metadata import ModelMetadata
-from mjcf.topologies import ACTUATORS, COLOURS, DENSITY, TOPOLOGIES, Assembly
+from mjcf.strokes import default_stroke
+from mjcf.topologies import COLOURS, DENSITY, Assembly
 from mjcf.xml_writer import to_xml
 
 # --- simulation settings -----------------------------------------------------------
@@ -163,12 +163,8 @@ def _servo_gains(spec: mujoco.MjSpec, input_joint: str) -> tuple[float, float]:
         ) from exc
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    n = null_vector(model, data)
     dof = int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, input_joint)])
-    n = n / n[dof]
-    mn = np.zeros(model.nv)
-    mujoco.mj_mulM(model, data, mn, n)
-    m_eff = float(n @ mn)
+    m_eff = effective_inertia(model, data, dof)
     w = 2 * math.pi * SERVO_HZ
     return float(f"{m_eff * w * w:.2g}"), float(f"{2 * SERVO_ZETA * m_eff * w:.2g}")
 
@@ -196,22 +192,9 @@ class BuiltModel:
         return to_xml(self.spec, self.comments)
 
     def write(self, path: str | os.PathLike[str]) -> Path:
-        """Write the MJCF to `path` atomically (temporary file beside it, then rename)."""
-        path = Path(path)
-        text = self.xml()
-        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-        try:
-            tmp.write_text(text)
-            tmp.replace(path)
-        except BaseException:  # an interrupt or a full disk leaves no temporary file behind
-            tmp.unlink(missing_ok=True)
-            raise
-        return path
-
-
-def write_model(built: BuiltModel, path: str | os.PathLike[str]) -> Path:
-    """Write a built model's MJCF to `path` atomically (BuiltModel.write)."""
-    return built.write(path)
+        """Write the MJCF to `path` atomically (a temporary file beside it, fsynced, then
+        renamed into place); returns the path."""
+        return write_text(path, self.xml())
 
 
 def build_spec(
@@ -228,11 +211,10 @@ def build_spec(
 
     Raises ParameterError for a stroke outside the chain's range or an initial input
     outside the stroke, and analytic's own errors for geometry that cannot assemble."""
-    kind = kind_of(chain)
-    if kind not in TOPOLOGIES:
-        raise ParameterError(f"no builder for chain kind {kind!r}; kinds: {names_list(TOPOLOGIES)}")
+    record = record_of(chain)
+    kind = record.name
     lo, hi = (float(v) for v in stroke)
-    r_lo, r_hi = assembly_range(chain, branch)
+    r_lo, r_hi = chain.input_range(branch=branch)
     if not r_lo <= lo < hi <= r_hi:
         raise ParameterError(
             f"stroke [{lo:.9g}, {hi:.9g}] must be an interval within the chain's input range "
@@ -252,14 +234,14 @@ def build_spec(
     _add_defaults(spec, scale)
     _set_options(spec)
     a = Assembly(spec, chain, branch, x0, scale)
-    TOPOLOGIES[kind](a, (lo, hi))
+    record.topology(a, (lo, hi))
     _add_view(spec, bounds)
 
     inputs = [j for j in a.joints if j.coordinate == chain.input_name]
     input_joint = inputs[0].joint
     outputs = [j.joint for j in a.joints if j.coordinate == chain.output_name]
     outputs += [j.joint for j in a.joints if j.joint not in outputs and j is not inputs[0]]
-    actuator = ACTUATORS[kind]
+    actuator = record.actuator
     kp, kv = _servo_gains(spec, input_joint)
     act = spec.add_actuator(name=actuator, target=input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     act.set_to_position(kp=kp, kv=kv)
@@ -270,7 +252,7 @@ def build_spec(
     metadata = ModelMetadata(
         kind=kind,
         parameters=dict(params),
-        units=parameter_units(kind),
+        units=record.units,
         branch=branch,
         joints=tuple(a.joints),
         input_joint=input_joint,
@@ -303,37 +285,7 @@ def build_spec(
     return BuiltModel(spec, metadata, comments)
 
 
-# --- strokes, the bundled models, new models ---------------------------------------
-
-# Margin kept between a stroke and every singularity and end of the input range, as a
-# fraction of the range: a servo overshoots a little, and the rates must stay well
-# conditioned (J and J^-1 both finite) over the whole stroke.
-STROKE_MARGIN = 0.1
-MAX_ROTARY_STROKE = 2.0  # [rad]: a crank stroke longer than this only makes Euler work harder
-
-
-def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
-    """The longest input interval of `chain` on `branch` that keeps STROKE_MARGIN of the
-    input range away from its ends and from every singularity (chain.singularities);
-    a rotary input (rad) is then shortened about its centre to MAX_ROTARY_STROKE.
-    ParameterError if no such interval is left."""
-    lo, hi = assembly_range(chain, branch)
-    margin = STROKE_MARGIN * (hi - lo)
-    cuts = sorted({lo, hi, *(float(s.input) for s in chain.singularities(branch=branch))})
-    gaps = [(a + margin, b - margin) for a, b in itertools.pairwise(cuts)]
-    gaps = [(a, b) for a, b in gaps if b > a]
-    if not gaps:
-        raise ParameterError(
-            f"{kind_of(chain)} {chain.parameters()} on branch {branch} has no stroke "
-            f"{STROKE_MARGIN:.0%} of its input range [{lo:.6g}, {hi:.6g}] away from its "
-            f"singularities {[round(s.input, 6) for s in chain.singularities(branch=branch)]}; "
-            f"change the lengths"
-        )
-    a, b = max(gaps, key=lambda g: g[1] - g[0])
-    if chain.input_unit == "rad" and b - a > MAX_ROTARY_STROKE:
-        mid = (a + b) / 2
-        a, b = mid - MAX_ROTARY_STROKE / 2, mid + MAX_ROTARY_STROKE / 2
-    return float(a), float(b)
+# --- new models ------------------------------------------------------------------
 
 
 def new_model(
@@ -347,12 +299,12 @@ def new_model(
     name: str | None = None,
 ) -> BuiltModel:
     """The model of a `kind` chain with `parameters` (SI units), written to `path` if
-    given. Defaults: branch +1 (a pair (1, 1) for a series chain), stroke =
+    given. Defaults: the kind's default branch (mjcf.kinds), stroke =
     default_stroke(chain), initial input = the stroke's lower end. ParameterError (from
     analytic) for parameters that cannot assemble or an unknown kind."""
     chain = make_chain(kind, parameters)
     if branch is None:
-        branch = (1, 1) if isinstance(chain, Series) else 1
+        branch = kind_record(kind).default_branch
     if stroke is None:
         stroke = default_stroke(chain, branch=branch)
     built = build_spec(

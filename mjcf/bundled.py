@@ -8,9 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from analytic.chain import Chain
-from analytic.kinds import make_chain
 from mjcf.builder import BuiltModel, build_spec
 from mjcf.errors import ModelError, names_list
+from mjcf.kinds import make_chain
 
 MODEL_DIR = Path(__file__).resolve().parent
 
@@ -19,7 +19,8 @@ MODEL_DIR = Path(__file__).resolve().parent
 class BundledModel:
     """One of the suite's reference models: its chain, branch, stroke and file."""
 
-    name: str  # also the chain kind
+    name: str  # the model's name, also its file's stem
+    kind: str  # its chain kind (mjcf.kinds)
     parameters: dict[str, float]  # SI units
     branch: Any
     initial_input: float  # = stroke[0]
@@ -32,7 +33,7 @@ class BundledModel:
         return MODEL_DIR / self.file
 
     def chain(self) -> Chain[Any]:
-        return make_chain(self.name, self.parameters)
+        return make_chain(self.kind, self.parameters)
 
     def build(self) -> BuiltModel:
         return build_spec(
@@ -61,23 +62,23 @@ BUNDLED: dict[str, BundledModel] = {
     for m in (
         # The lecture's proportions: s from 0.194 to 0.798 m between the dead centres.
         BundledModel(
-            "cylinder-crank", {"l1": 0.5, "l2": 0.3, "e": 0.05}, 1, 0.26, (0.26, 0.73),
-            "cylinder_crank.xml",
+            "cylinder-crank", "cylinder-crank", {"l1": 0.5, "l2": 0.3, "e": 0.05},
+            1, 0.26, (0.26, 0.73), "cylinder_crank.xml",
         ),
         # Crank-rocker; the rocker's limits (J = 0) are at theta2 = 0.421 and -2.246 rad.
         BundledModel(
-            "four-bar", {"l1": 0.5, "l2": 0.2, "l3": 0.6, "l4": 0.4}, 1, 1.1, (1.1, 2.6),
-            "four_bar.xml",
+            "four-bar", "four-bar", {"l1": 0.5, "l2": 0.2, "l3": 0.6, "l4": 0.4},
+            1, 1.1, (1.1, 2.6), "four_bar.xml",
         ),
         # Offset slider-crank; dead centres at x = 0.296 and 0.598 m.
         BundledModel(
-            "slider-crank", {"l2": 0.15, "l3": 0.45, "e": 0.05}, 1, 0.33, (0.33, 0.56),
-            "slider_crank.xml",
+            "slider-crank", "slider-crank", {"l2": 0.15, "l3": 0.45, "e": 0.05},
+            1, 0.33, (0.33, 0.56), "slider_crank.xml",
         ),
         # Dead centres of the cylinder crank at s = 1.4 and 2.6 m; the four-bar (a drag
         # link) has none.
         BundledModel(
-            "excavator",
+            "excavator", "excavator",
             {
                 "l1": 2.0, "l2": 0.6, "e": 0.0,
                 "out.l1": 0.42, "out.l2": 0.6, "out.l3": 0.62, "out.l4": 0.46,

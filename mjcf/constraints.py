@@ -44,18 +44,6 @@ def nonzero_rows(jac: FloatArray) -> FloatArray:
     return np.asarray(jac[keep], dtype=np.float64)
 
 
-def mobility(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[int, FloatArray]:
-    """(nv - rank, singular values) of the equality Jacobian's nonzero rows; rank counted
-    with RANK_TOL relative to the largest singular value."""
-    rows = nonzero_rows(equality_jacobian(model, data))
-    nv = int(model.nv)
-    if rows.shape[0] == 0:
-        return nv, np.zeros(0)
-    sigma = np.asarray(np.linalg.svd(rows, compute_uv=False), dtype=np.float64)
-    rank = int(np.sum(sigma > RANK_TOL * sigma[0]))
-    return nv - rank, sigma
-
-
 def mobilities_and_null_vectors(jacs: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     """For equality Jacobians stacked over poses, shape (n, ne, nv): the mobility at each
     pose, shape (n,), and the right singular vector of its smallest singular value, shape
@@ -79,6 +67,11 @@ def mobility_and_null_vector(model: mujoco.MjModel, data: mujoco.MjData) -> tupl
     return int(mob[0]), null[0]
 
 
+def mobility(model: mujoco.MjModel, data: mujoco.MjData) -> int:
+    """Degrees of freedom the loop constraints leave at the pose in `data`: nv - rank."""
+    return mobility_and_null_vector(model, data)[0]
+
+
 def null_vector(model: mujoco.MjModel, data: mujoco.MjData) -> FloatArray:
     """The admissible velocity direction of a mobility-one mechanism, shape (nv,): the right
     singular vector of the smallest singular value of the equality rows (unit norm)."""
@@ -89,3 +82,14 @@ def loop_residual(data: mujoco.MjData) -> float:
     """Largest loop-closure residual |efc_pos| over the equality rows [m] (0 if none)."""
     ne = int(data.ne)
     return float(np.max(np.abs(data.efc_pos[:ne]))) if ne else 0.0
+
+
+def effective_inertia(model: mujoco.MjModel, data: mujoco.MjData, dof: int) -> float:
+    """Inertia of a mobility-one mechanism seen from its coordinate `dof` [kg or kg m^2]:
+    n' M n with n the constraint null vector scaled to 1 on `dof` (the kinetic energy is
+    1/2 m_eff qdot_dof^2). `data` after mj_forward at the pose of interest."""
+    n = null_vector(model, data)
+    n = n / n[dof]
+    mn = np.zeros(model.nv)
+    mujoco.mj_mulM(model, data, mn, n)
+    return float(n @ mn)

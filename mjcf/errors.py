@@ -32,6 +32,11 @@ class ModelGeometryError(ModelError, ValueError):
     close, a missing point), found while measuring it."""
 
 
+class OutputError(SimValidateError):
+    """A file that cannot be written: its directory is missing, not a directory, or not
+    writable. The message names the directory and the fix."""
+
+
 def names_list(names: Iterable[str]) -> str:
     """`names` as "'a', 'b'" for an error message, or "(none)"."""
     quoted = [repr(n) for n in names]

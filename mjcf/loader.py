@@ -20,10 +20,9 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import AssemblyError, ParameterError, SingularityError
-from analytic.kinds import KINDS, make_chain, parameter_units
-from analytic.series import Series
 from mjcf.custom_fields import PREFIX, read_metadata
 from mjcf.errors import MetadataError, ModelCompileError, ModelFileError, names_list
+from mjcf.kinds import KINDS, make_chain, parameter_units
 from mjcf.metadata import ModelMetadata
 
 
@@ -142,11 +141,7 @@ def _check_chain(md: ModelMetadata, where: str) -> Chain[Any]:
             f"{ {k: units[k] for k in wrong} }"
         )
     try:
-        lo, hi = (
-            chain.input_range(branch=md.branch)
-            if isinstance(chain, Series)
-            else chain.input_range()
-        )
+        lo, hi = chain.input_range(branch=md.branch)
         pose = chain.pose(md.initial_input, branch=md.branch)
     except (ParameterError, AssemblyError, SingularityError) as exc:
         raise MetadataError(

@@ -11,7 +11,6 @@ holds these against the metadata, parameter by parameter.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -19,18 +18,22 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from analytic.chain import Chain
+from analytic.chain import Chain, wrap_angle
 from analytic.errors import SimValidateError
-from analytic.kinds import make_chain
-from analytic.series import branches
+from analytic.series import SECOND_PREFIX
 from mjcf.constraints import FloatArray, loop_residual
 from mjcf.errors import ModelGeometryError, names_list
+from mjcf.kinds import kind_record, make_chain
 from mjcf.loader import LoadedModel
 from mjcf.metadata import ModelMetadata
 
-# Geometry agreement of a model built from exact analytic points: round-off of sums of
-# a few lengths of order 1 m, so 1e-9 m leaves a margin of ~1e6 over what is measured.
-GEOMETRY_TOL = 1e-9  # [m], and [rad] for angles
+# Geometry agreement [m] (and [rad] for angles): measured link lengths vs declared ones,
+# and the loop residual at analytic poses over the stroke. Correct models (builder output,
+# full-precision XML): <= 7e-16 m residual and <= 2e-16 m length mismatch, round-off of sums
+# of a few lengths of order 1 m. Faults to catch: a link 1 % too long is >= 2e-3 m on the
+# bundled models. 1e-9 m leaves six decades below the fault and accepts hand-written models
+# whose numbers carry ten significant digits.
+GEOMETRY_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ def _angle(v: FloatArray) -> float:
 
 
 def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+    return float(wrap_angle(a))
 
 
 def _cross(a: FloatArray, b: FloatArray) -> float:
@@ -133,7 +136,7 @@ class _Probe:
 Measured = tuple[dict[str, float], float, FloatArray, float]
 
 
-def _cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
+def measure_cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
     """l1 = |RP|, l2 = |RQ| (Q on the crank), e = (Q - P) . m and s = (Q - P) . u
     (Q on the piston), u the slide axis, m = u turned by -90 deg (analytic.cylinder_crank)."""
     r, pp = p.anchor("theta2"), p.anchor("theta4")
@@ -148,7 +151,7 @@ def _cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
     return params, float((q_piston - pp) @ u), r, _angle(pp - r)
 
 
-def _four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) -> Measured:
+def measure_four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) -> Measured:
     """l1 = |O2 O4|, l2 = |O2 A|, l3 = |AB| (B on the coupler), l4 = |O4 B| (B on the
     rocker); theta2 from the ground line O2 -> O4."""
     o2 = p.anchor(prefix + "theta2") if o2 is None else o2
@@ -165,7 +168,7 @@ def _four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) -> Meas
     return params, _wrap(_angle(a - o2) - ground), o2, ground
 
 
-def _slider_crank(p: _Probe) -> Measured:
+def measure_slider_crank(p: _Probe) -> Measured:
     """l2 = |OA|, l3 = |AB| (B on the rod); with u the slide axis, x = (B - O) . u and the
     signed e = u x (B - O) (B on the slider)."""
     o, a = p.anchor("theta2"), p.anchor("theta3")
@@ -179,26 +182,18 @@ def _slider_crank(p: _Probe) -> Measured:
     return params, float((b_slider - o) @ u), o, _angle(u)
 
 
-def _excavator(p: _Probe) -> Measured:
+def measure_excavator(p: _Probe) -> Measured:
     """The cylinder crank, then the four-bar about the same pivot R; alpha = the angle
     from R -> P to R -> O4."""
-    first, s, r, ground = _cylinder_crank(p)
-    second, _, _, ground2 = _four_bar(p, "out.", o2=r)
+    first, s, r, ground = measure_cylinder_crank(p)
+    second, _, _, ground2 = measure_four_bar(p, SECOND_PREFIX, o2=r)
     return {**first, **second, "alpha": _wrap(ground2 - ground)}, s, r, ground
-
-
-_MEASURE: dict[str, Callable[[_Probe], Measured]] = {
-    "cylinder-crank": _cylinder_crank,
-    "four-bar": _four_bar,
-    "slider-crank": _slider_crank,
-    "excavator": _excavator,
-}
 
 
 def _branch(chain: Chain[Any], x: float, measured: dict[str, FloatArray]) -> tuple[Any, float]:
     """The branch whose analytic points at input x lie nearest the measured points."""
     best: tuple[Any, float] = (None, math.inf)
-    for b in branches(chain):
+    for b in chain.branches():
         try:
             pts = chain.points(x, branch=b)
         except SimValidateError:
@@ -213,12 +208,8 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     """The chain `loaded` really is at qpos0 (module docstring). ModelGeometryError when
     the model lacks a joint or site the measurement needs or measures as no chain."""
     md = loaded.metadata
-    if md.kind not in _MEASURE:
-        raise ModelGeometryError(
-            f"cannot measure a {md.kind!r} model; measurable kinds: {names_list(_MEASURE)}"
-        )
     probe = _Probe(loaded.model, md)
-    params, x0, origin, ground = _MEASURE[md.kind](probe)
+    params, x0, origin, ground = kind_record(md.kind).measure(probe)
     c, s = math.cos(-ground), math.sin(-ground)
     points = {}
     for point in md.sites:

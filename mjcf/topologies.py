@@ -8,7 +8,6 @@ analytic coordinates (`chain.pose`); nothing is computed here but visual extents
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -139,7 +138,7 @@ def _unit(angle: float) -> np.ndarray:
 # analytic coordinates; nothing is computed but visual extents (a barrel's length).
 
 
-def _cylinder_crank(
+def cylinder_crank(
     a: Assembly, stroke: tuple[float, float], *, crank: str = "crank", crank_role: str = "crank"
 ) -> str:
     """3R1P type II: crank R->Q and cylinder pinned to ground at R and P, the piston
@@ -225,7 +224,12 @@ def _four_bar(
     )
 
 
-def _slider_crank(a: Assembly, stroke: tuple[float, float]) -> None:
+def four_bar(a: Assembly, stroke: tuple[float, float]) -> None:
+    """4R on its own: the crank is the input (stroke unused: nothing is sized by it)."""
+    _four_bar(a)
+
+
+def slider_crank(a: Assembly, stroke: tuple[float, float]) -> None:
     """3R1P type I (offset slider-crank): crank O->A, rod A->B, slider pinned at B sliding
     along +x on the line y = e. Cut at B; the slider is driven."""
     a.site("world", "O", "O")
@@ -267,12 +271,12 @@ def _slider_crank(a: Assembly, stroke: tuple[float, float]) -> None:
     )
 
 
-def _excavator(a: Assembly, stroke: tuple[float, float]) -> None:
+def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
     """Bucket cylinder (3R1P type II: guide link R->Q, cylinder pinned at P) in series with
     the bucket linkage (4R: guide link = crank O2->A with O2 = R and A = Q, H-link A->B,
     bucket O4->B). The rod end, the guide link's tip and the H-link's pin are one pin Q.
     Two loops, cut at Q and at B."""
-    guide = _cylinder_crank(a, stroke, crank="guide_link")
+    guide = cylinder_crank(a, stroke, crank="guide_link")
     a.sites.setdefault("out.O2", a.sites["R"])
     if np.linalg.norm(a.p("out.A") - a.p("Q")) <= 1e-12 * a.scale:
         a.sites.setdefault("out.A", a.sites["Q"])  # the shared pin (out.l2 = l2)
@@ -298,18 +302,3 @@ def _excavator(a: Assembly, stroke: tuple[float, float]) -> None:
         size=[0.35, 0.5, 0.0],
         mass=450.0,
     )
-
-
-TOPOLOGIES: dict[str, Callable[[Assembly, tuple[float, float]], object]] = {
-    "cylinder-crank": _cylinder_crank,
-    "four-bar": lambda a, _stroke: _four_bar(a),
-    "slider-crank": _slider_crank,
-    "excavator": _excavator,
-}
-# Actuator name per kind (the servo on the input joint).
-ACTUATORS = {
-    "cylinder-crank": "cylinder",
-    "four-bar": "crank_motor",
-    "slider-crank": "slider_drive",
-    "excavator": "bucket_cylinder",
-}

@@ -1,14 +1,17 @@
 """The side-by-side benchmark: what the harness costs next to the engine it validates.
 
-On one model and one trajectory (the stroke scenario at its timestep), each repeated R
-times, min and median:
+On one bundled model and the trajectories its dynamics verdict simulates (the stroke
+scenario at dt and at dt / 2, nstep steps in all), each repeated R times, min and median:
 
 - `mj_step`: raw `mujoco.mj_step(m, d, nstep)` in C on the model as loaded (the control
   held at the profile's midpoint value: the engine's cost per step, no Python per step);
 - `rollout`: `mujoco.rollout.rollout` on the model as loaded, one thread, the scenario's
-  control sequence: the reference every ratio is taken to;
-- `harness`: what `validate_model` does for ONE trajectory without outputs: configure,
-  precompute controls, simulate the instrumented model, pair, compare, dynamics verdict;
+  control sequences: the reference every ratio is taken to;
+- `mj_step x N cores`: the same raw steps in one process per core at once: the machine's
+  throughput ceiling, which `sim-validate sweep` is measured against (steps/s);
+- `harness`: the pipeline core (`sim_validate.pipeline.judge`, the function
+  `validate_model` and the sweep call) on the prepared model without outputs: geometry,
+  kinematics, dynamics at dt and dt / 2 (the extra scenarios are left out);
 - `harness+recording`: the same, then the rerun recording (.rrd) written to a temp dir;
 - `harness+recording+plot`: the same, then the PNG as well;
 - `analytic J`: the chain's closed-form Jacobian, per point, over 100,000 points;
@@ -20,10 +23,11 @@ first repeat of each is a warm-up and is not timed.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,16 +36,16 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from analytic.errors import SimValidateError
-from analytic.kinds import make_chain
-from sim_validate.dynamics import (
-    control_sequence,
-    drive,
-    dynamics_verdict,
-)
-from sim_validate.instrument import Instrumented, instrument
-from sim_validate.scenario import Scenario, input_reference, resolve_target
-from sim_validate.simulate import configured, initial_state
+from mjcf.bundled import BUNDLED
+from sim_validate import pipeline
+from sim_validate.dynamics import stroke_controls
+from sim_validate.errors import BenchError
+from sim_validate.pipeline import Judgement
+from sim_validate.scenario import Scenario
+from sim_validate.simulate import initial_state
+from sim_validate.singular import singular_inputs
+from sim_validate.subject import Subject, prepare
+from sim_validate.trace import FloatArray
 
 # Points at which the analytic Jacobian is timed.
 JACOBIAN_POINTS = 100_000
@@ -50,6 +54,8 @@ JACOBIAN_POINTS = 100_000
 TARGET_HARNESS = 1.25
 TARGET_RECORDING = 1.5
 TARGET_LOG_SECONDS = 1e-6
+# A sweep's simulated steps per wall second, process start included, over the every-core row.
+TARGET_SWEEP = 0.8
 
 
 @dataclass(frozen=True)
@@ -100,6 +106,13 @@ class BenchResult:
     timings: tuple[Timing, ...]
     logged_values: int
     log_seconds: tuple[float, ...]  # the recorder's own sending time, per repeat
+    cores: int  # processes of the every-core row
+
+    @property
+    def every_core_steps_per_second(self) -> float:
+        """Raw mj_step throughput of the machine: steps per second over all cores."""
+        t = self.timing(f"mj_step x {self.cores} cores")
+        return self.cores * t.per / t.min
 
     def timing(self, name: str) -> Timing:
         return next(t for t in self.timings if t.name == name)
@@ -118,6 +131,7 @@ class BenchResult:
                 t.name: t.to_json(ref if t.name.startswith(("harness", "mj_step")) else None)
                 for t in self.timings
             },
+            "every_core_steps_per_second": self.every_core_steps_per_second,
             "logging": {
                 "values": self.logged_values,
                 "min_s": min(self.log_seconds),
@@ -126,82 +140,101 @@ class BenchResult:
             "targets": {
                 "harness_to_rollout": TARGET_HARNESS,
                 "harness_recording_to_rollout": TARGET_RECORDING,
+                "sweep_to_every_core": TARGET_SWEEP,
                 "log_per_value_s": TARGET_LOG_SECONDS,
             },
         }
 
 
-class BenchError(SimValidateError, ValueError):
-    """A benchmark that cannot run: an unknown model, a repeat count < 1."""
-
-
-def check_model(name: str) -> None:
-    from mjcf.bundled import BUNDLED
-
+def check_bench_model(name: str) -> None:
+    """BenchError unless `name` is a bundled model."""
     if name not in BUNDLED:
         raise BenchError(f"unknown model {name!r}; bundled models: {', '.join(BUNDLED)}")
 
 
+def _raw_steps(model: mujoco.MjModel, ctrl: FloatArray, repeat: int) -> None:
+    """`repeat` times: reset, hold the profile's middle control, mj_step(nstep) in C."""
+    data = mujoco.MjData(model)
+    for _ in range(repeat):
+        mujoco.mj_resetData(model, data)
+        data.ctrl[:] = ctrl[len(ctrl) // 2]
+        mujoco.mj_step(model, data, len(ctrl))
+
+
+def _every_core(runs: Sequence[tuple[mujoco.MjModel, FloatArray]], repeat: int) -> float:
+    """Wall time [s] of `_raw_steps` of every run, `repeat` times, in one process per core
+    at once (forked: the model is inherited, nothing is pickled)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+
+    def work() -> None:
+        for model, ctrl in runs:
+            _raw_steps(model, ctrl, repeat)
+
+    procs = [ctx.Process(target=work) for _ in range(os.cpu_count() or 1)]
+    t = time.perf_counter()
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+    return time.perf_counter() - t
+
+
 def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -> BenchResult:
     """Time the bundled model `name` (see the module docstring). `repeat` >= 1."""
-    from mjcf.bundled import BUNDLED
     from sim_validate.plotter import write_plot
     from sim_validate.recorder import write_recording
 
     scenario = scenario or Scenario()
     if repeat < 1:
         raise BenchError(f"--repeat must be >= 1, got {repeat}")
-    check_model(name)
-    # The bundled model as its file holds it (the builder's output, built in memory).
-    built = BUNDLED[name].build()
-    meta = built.metadata
-    chain = make_chain(meta.kind, meta.parameters)
-    # Sensors for the loop residual only when nothing is drawn; every site and body when
-    # the recording draws the mechanism (as validate_model does in each case).
-    sensed = instrument(built.spec.copy(), drawing=False)
-    drawn = instrument(built.spec.copy())
-
-    # The same trajectory for all: the scenario's controls on the model as loaded.
-    plain = configured(built.spec.compile(), timestep=scenario.timestep, gravity=scenario.gravity)
-    target = resolve_target(scenario, meta.initial_input, meta.stroke, chain.input_unit)
-    reference = input_reference(scenario, meta.initial_input, target)
-    ctrl = control_sequence(plain, meta, reference, meta.actuator)
-    nstep = scenario.nstep
-    init = initial_state(plain)
-    data = mujoco.MjData(plain)
+    check_bench_model(name)
+    # The bundled model as its file holds it (the builder's output, built in memory),
+    # prepared as `validate_model` prepares a file: sensors for the loop residual only when
+    # nothing is drawn; every site and body when the recording draws the mechanism.
+    spec = BUNDLED[name].build().spec
+    sensed = prepare(spec, name=name, where=f"<bundled {name}>", scenario=scenario, drawing=False)
+    drawn = prepare(spec, name=name, where=f"<bundled {name}>", scenario=scenario)
+    # The trajectories the harness simulates (the stroke at dt and dt / 2), on the model as
+    # loaded (no sensors): the engine's share of the harness's work.
+    runs = [stroke_controls(sensed, sc) for sc in (scenario, scenario.halved())]
+    raw = [(_without_sensors(spec, m), c) for m, c in runs]
+    nstep = sum(len(c) for _, c in raw)
+    states = [(m, mujoco.MjData(m), initial_state(m), c) for m, c in raw]
 
     def raw_step() -> None:
-        mujoco.mj_resetData(plain, data)
-        data.ctrl[:] = ctrl[nstep // 2]
-        mujoco.mj_step(plain, data, nstep)
+        for m, c in raw:
+            _raw_steps(m, c, 1)
 
     def raw_rollout() -> None:
-        mujoco.rollout.rollout(plain, data, init, ctrl)
+        for m, d, init, c in states:
+            mujoco.rollout.rollout(m, d, init, c)
 
-    def harness(instrumented: Instrumented = sensed) -> Any:
-        run = drive(instrumented, meta, chain, scenario, name=name)
-        dynamics_verdict(run, run)
-        return run
+    def harness(subject: Subject = sensed) -> Judgement:
+        (judgement,) = pipeline.judge([subject], scenario, extra_scenarios=False)
+        return judgement
 
     log: list[tuple[int, float]] = []
     tmp = Path(tempfile.mkdtemp(prefix="sim-validate-bench-"))
-    singular = {f"{s.kind.value}": s.input for s in chain.singularities(branch=meta.branch)}
+    singular = singular_inputs(drawn.chain, drawn.meta.branch)
 
     def harness_recording() -> None:
-        run = harness(drawn)
-        info = write_recording(tmp / f"{name}.rrd", [run.trace], singular_inputs=singular)
+        judgement = harness(drawn)
+        info = write_recording(tmp / f"{name}.rrd", judgement.traces, singular_inputs=singular)
         log.append((info.values, info.seconds))
 
     def harness_recording_plot() -> None:
-        run = harness(drawn)
-        write_recording(tmp / f"{name}.rrd", [run.trace], singular_inputs=singular)
-        write_plot(tmp / f"{name}.png", [run.trace])
+        judgement = harness(drawn)
+        write_recording(tmp / f"{name}.rrd", judgement.traces, singular_inputs=singular)
+        write_plot(tmp / f"{name}.png", judgement.traces)
 
-    x = np.linspace(*meta.stroke, JACOBIAN_POINTS)
+    x = np.linspace(*drawn.meta.stroke, JACOBIAN_POINTS)
 
     def jacobian() -> None:
-        chain.jacobian(x, branch=meta.branch)
+        drawn.chain.jacobian(x, branch=drawn.meta.branch)
 
+    cores = os.cpu_count() or 1
     try:
         timings = (
             Timing("mj_step", "mujoco.mj_step(m, d, nstep) in C", _repeat(raw_step, repeat), nstep),
@@ -212,8 +245,14 @@ def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -
                 nstep,
             ),
             Timing(
+                f"mj_step x {cores} cores",
+                f"mj_step in {cores} processes at once: wall time per process's steps",
+                (_every_core(raw, repeat) / repeat,),
+                nstep,
+            ),
+            Timing(
                 "harness",
-                "simulate + pair + compare + verdict, one trajectory, no outputs",
+                "pipeline.judge: prepared model, geometry, kinematics, dynamics at dt and dt/2",
                 _repeat(harness, repeat),
                 nstep,
             ),
@@ -247,7 +286,17 @@ def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -
         timings,
         timed[0][0] if timed else 0,
         tuple(s for _, s in timed) or (0.0,),
+        cores,
     )
+
+
+def _without_sensors(spec: mujoco.MjSpec, configured_model: mujoco.MjModel) -> mujoco.MjModel:
+    """The bundled model compiled as its file holds it, with the timestep and gravity of
+    `configured_model` (a scenario's)."""
+    model = spec.compile()
+    model.opt.timestep = configured_model.opt.timestep
+    model.opt.gravity[:] = configured_model.opt.gravity
+    return model
 
 
 def _us(seconds: float) -> str:
@@ -258,8 +307,8 @@ def table(result: BenchResult) -> str:
     """The human table: min and median per repeat, per step (or point), ratio to rollout."""
     ref = result.timing("rollout")
     lines = [
-        f"bench {result.model}: {result.scenario.nstep} steps at dt = "
-        f"{result.scenario.timestep:g} s, {len(ref.seconds)} repeats",
+        f"bench {result.model}: {ref.per} steps (the stroke at dt = "
+        f"{result.scenario.timestep:g} s and at dt / 2), {len(ref.seconds)} repeats",
         f"{'what':<24}{'min [ms]':>10}{'median [ms]':>13}{'min/unit [us]':>15}"
         f"{'x rollout (min)':>17}{'x rollout (med)':>17}",
     ]
@@ -275,6 +324,11 @@ def table(result: BenchResult) -> str:
         f"{TARGET_LOG_SECONDS * 1e6:g} us)"
     )
     lines.append(
+        f"raw mj_step on {result.cores} cores at once: "
+        f"{result.every_core_steps_per_second:,.0f} steps/s (the ceiling a sweep is measured "
+        f"against: target >= {TARGET_SWEEP:.0%} of it)"
+    )
+    lines.append(
         f"targets: harness <= {TARGET_HARNESS}x rollout, harness+recording <= "
         f"{TARGET_RECORDING}x rollout"
     )
@@ -285,6 +339,6 @@ def command(args: Any) -> int:
     """`sim-validate bench`: print the table (or JSON); exit 0, or 2 for bad usage."""
     import json
 
-    result = run_bench(args.model, repeat=args.repeat)
+    result = run_bench(args.model or next(iter(BUNDLED)), repeat=args.repeat)
     print(json.dumps(result.to_json(), indent=2) if args.json else table(result))
     return 0

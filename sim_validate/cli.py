@@ -16,13 +16,15 @@ from types import FrameType
 from typing import NoReturn
 
 from analytic.errors import SimValidateError
-from analytic.kinds import KINDS
+from mjcf.kinds import KINDS, kind_record
 from sim_validate import __version__
 from sim_validate.errors import UsageError
 from sim_validate.outputs import OutputWriter
 from sim_validate.scenario import Scenario
 
 EXIT_PASSED, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+DEFAULT = Scenario()  # the defaults of every scenario option
 
 RUN_EXAMPLE = """examples:
   sim-validate run                          # every bundled model, table, logs/
@@ -65,16 +67,16 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--duration",
         type=float,
-        default=2.0,
+        default=DEFAULT.duration,
         metavar="S",
-        help="simulated time of the stroke scenario [s] (default: 2)",
+        help=f"simulated time of the stroke scenario [s] (default: {DEFAULT.duration:g})",
     )
     p.add_argument(
         "--dt",
         type=float,
-        default=1e-3,
+        default=DEFAULT.timestep,
         metavar="S",
-        help="timestep [s]; the dynamics verdict repeats at dt/2 (default: 0.001)",
+        help=f"timestep [s]; the dynamics verdict repeats at dt/2 (default: {DEFAULT.timestep:g})",
     )
     p.add_argument(
         "--target",
@@ -109,9 +111,11 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
     sweep.add_argument("--n", type=int, required=True, help="number of designs")
     sweep.add_argument("--seed", type=int, required=True, help="seed of the design draws")
     sweep.add_argument("--json", action="store_true", help="print the summary as JSON")
-    sweep.add_argument("--dt", type=float, default=1e-3, metavar="S", help="timestep [s]")
     sweep.add_argument(
-        "--duration", type=float, default=2.0, metavar="S", help="simulated time [s]"
+        "--dt", type=float, default=DEFAULT.timestep, metavar="S", help="timestep [s]"
+    )
+    sweep.add_argument(
+        "--duration", type=float, default=DEFAULT.duration, metavar="S", help="simulated time [s]"
     )
     sweep.add_argument(
         "--executor",
@@ -126,7 +130,9 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
         epilog=BENCH_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    bench.add_argument("--model", default="cylinder-crank", metavar="NAME", help="bundled model")
+    bench.add_argument(
+        "--model", default=None, metavar="NAME", help="bundled model (default: the first)"
+    )
     bench.add_argument("--repeat", type=int, default=5, metavar="R", help="repeats (default 5)")
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
 
@@ -185,14 +191,16 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="+1|-1",
-        help="assembly branch (default +1; a pair for excavator: --branch 1 --branch2 -1)",
+        help="assembly branch (default: the kind's; chains in series take a pair: "
+        "--branch 1 --branch2 -1)",
     )
     new.add_argument(
         "--branch2",
         type=int,
         default=None,
         metavar="+1|-1",
-        help="branch of the second chain of an excavator (default -1, as the bundled one)",
+        help="branch of the second chain of a series (default: the kind's, e.g. -1 for the "
+        "excavator: the crossed bucket four-bar of the bundled one)",
     )
     new.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     _add_sweep_and_bench(sub)
@@ -279,19 +287,25 @@ def _cmd_new(args: argparse.Namespace, extra: Sequence[str]) -> int:
     from mjcf.builder import new_model
 
     params = _new_parameters(extra)
-    branch: object = 1 if args.branch is None else args.branch
-    if args.kind == "excavator":
-        # -1: the crossed bucket four-bar of the bundled excavator (on +1 the bucket of
-        # those proportions barely turns)
-        branch = (branch, -1 if args.branch2 is None else args.branch2)
+    default = kind_record(args.kind).default_branch
+    branch: object = default
+    if isinstance(default, tuple):  # chains in series: --branch and --branch2
+        branch = (
+            default[0] if args.branch is None else args.branch,
+            default[1] if args.branch2 is None else args.branch2,
+        )
     elif args.branch2 is not None:
-        raise _usage("--branch2 is for the excavator only (its second chain)")
+        raise _usage(
+            f"--branch2 is for chains in series only ({args.kind} has one branch: --branch)"
+        )
+    elif args.branch is not None:
+        branch = args.branch
     out: Path = args.output
     if out.is_dir():
         raise _usage(f"'{out}' is a directory; give -o the model FILE to write in it")
     if out.exists() and not args.force:
         raise _usage(f"'{out}' exists; choose another -o FILE or pass --force to overwrite it")
-    from sim_validate.atomic import check_output_dir
+    from mjcf.atomic import check_output_dir
 
     check_output_dir(out.parent)  # before building: a missing directory is a one-line error
     new_model(args.kind, params, branch=branch, path=out)

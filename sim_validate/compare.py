@@ -12,9 +12,10 @@ tangent to, never simply at the post-step configuration:
 - RK4: the state after the step is a consistent (q, v) pair: pair v[k+1] with q[k+1].
 
 Post-step pairing for the semi-implicit integrators would build in an O(dt) error that is
-not a model fault (about 7e-5 relative on the cylinder crank at dt = 1 ms; see
-../shared/notes/mujoco-rerun-facts.md). The input x and its rate xdot are the SIMULATED
-ones, never the commanded reference: a servo that lags is no model fault.
+not a model fault: measured on the bundled models at dt = 1 ms, 2.3e-3 (cylinder crank) to
+3.1e-3 relative, far above the 1e-4 tolerance (the midpoint rule gives 6e-7 to 6.3e-6).
+The input x and its rate xdot are the SIMULATED ones, never the commanded reference: a
+servo that lags is no model fault.
 """
 
 from __future__ import annotations
@@ -25,15 +26,9 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from analytic.series import assembly_range
 from mjcf.metadata import JointMap, ModelMetadata
+from sim_validate.singular import singular_mask, wrap_input
 from sim_validate.trace import BoolArray, FloatArray, RateTrace
-
-# Half-width of the neighbourhood of a singular input whose samples are excluded from the
-# error, as a fraction of the chain's input range: near J^-1 = 0 the predicted rate is a
-# product of a huge J and a vanishing xdot, and the comparison measures round-off.
-SINGULAR_NEIGHBOURHOOD = 0.02
-
 
 # Samples of the first SETTLE_TIME [s] are compared and drawn but not judged: starting from
 # rest, the stiff loop closure rings for a few steps before its force settles (the first
@@ -85,25 +80,6 @@ def joint_columns(model: mujoco.MjModel, joint: str) -> tuple[int, int]:
     return int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
 
 
-def wrap_input(chain: Chain[object], x: FloatArray, lo: float) -> FloatArray:
-    """An angular input reduced into [lo, lo + 2 pi): a range such as [a, 2 pi - a] holds
-    the same configurations as the joint's qpos, which is not reduced at all."""
-    if chain.input_unit != "rad":
-        return x
-    return np.asarray(lo + np.mod(x - lo, 2 * np.pi), dtype=np.float64)
-
-
-def singular_mask(chain: Chain[object], x: FloatArray, branch: object) -> BoolArray:
-    """Samples within SINGULAR_NEIGHBOURHOOD of any singular input of the chain."""
-    lo, hi = assembly_range(chain, branch)
-    x = wrap_input(chain, x, lo)
-    width = SINGULAR_NEIGHBOURHOOD * (hi - lo)
-    mask = np.zeros(x.shape, dtype=bool)
-    for sing in chain.singularities(branch=branch):
-        mask |= np.abs(x - sing.input) <= width
-    return mask
-
-
 def analytic_ratio(chain: Chain[object], jac: dict[str, FloatArray], jmap: JointMap) -> FloatArray:
     """d(joint's analytic value)/d(input) from the chain's Jacobians: the coordinate's ratio,
     less that of the coordinate it is measured from (the input's own ratio is 1)."""
@@ -121,7 +97,7 @@ def compare(
 ) -> Comparison:
     """Simulated rate of every output joint against J(x) xdot from the analytic chain."""
     qadr, dadr = joint_columns(model, meta.input_joint)
-    lo, hi = assembly_range(chain, meta.branch)
+    lo, hi = chain.input_range(branch=meta.branch)
     x = wrap_input(chain, paired.qpos[:, qadr] + meta.joint(meta.input_joint).offset, lo)
     xdot = paired.qvel[:, dadr]
     outside = (x < lo) | (x > hi)

@@ -13,26 +13,28 @@ with ds/d theta2 * theta2_dot throughout.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import mujoco
 import numpy as np
 
 from analytic.cylinder_crank import CylinderCrank
-from mjcf.constraints import null_vector
+from mjcf.constraints import effective_inertia
 from mjcf.metadata import ModelMetadata
 from sim_validate import drawing
 from sim_validate.compare import joint_columns, pair, pairing_rule
 from sim_validate.instrument import instrument
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import configured, simulate_batch
-from sim_validate.trace import BoolArray, FloatArray, RateTrace, Trace
+from sim_validate.subject import Subject
+from sim_validate.trace import BoolArray, FloatArray, RateTrace, Trace, true_runs
 from sim_validate.verdict import Verdict
 
 # Natural frequency [Hz] and damping ratio of the crank servo, from the effective inertia
 # of the whole mechanism about the crank at its initial pose: stiff enough to follow the
 # profile, soft enough for explicit Euler at dt = 1 ms (kp dt^2 / I ~ 6e-4).
-SERVO_HZ = 4.0
-SERVO_DAMPING = 0.7
+CRANK_SERVO_HZ = 4.0
+CRANK_SERVO_DAMPING = 0.7
 
 # Relative error of s_dot against ds/d theta2 * theta2_dot (normalised by the peak |s_dot|):
 # the same floor and faults as the dynamics verdict (bundled cylinder crank: see README).
@@ -61,37 +63,28 @@ def crank_profile(theta0: float, theta1: float, scenario: Scenario) -> FloatArra
 
 
 def crank_driven(spec: mujoco.MjSpec, meta: ModelMetadata, crank_joint: str) -> mujoco.MjSpec:
-    """`spec` with the input actuator removed and a position servo on the crank, its gains
-    set from the mechanism's effective inertia about the crank."""
+    """`spec` (changed: pass a copy) with the input actuator removed and a position servo on
+    the crank, its gains set from the mechanism's effective inertia about the crank."""
     spec.delete(spec.actuator(meta.actuator))
     probe = spec.compile()
     data = mujoco.MjData(probe)
     mujoco.mj_forward(probe, data)
-    n = null_vector(probe, data)
-    n = n / n[joint_columns(probe, crank_joint)[1]]
-    mass = np.zeros((probe.nv, probe.nv))
-    mujoco.mj_fullM(probe, data, mass)  # MuJoCo 4 signature: (m, d, dst)
-    inertia = float(n @ mass @ n)
-    omega = 2 * np.pi * SERVO_HZ
+    inertia = effective_inertia(probe, data, joint_columns(probe, crank_joint)[1])
+    omega = 2 * np.pi * CRANK_SERVO_HZ
     act = spec.add_actuator(
         name="sim_validate:crank_servo", target=crank_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
     )
-    act.set_to_position(kp=inertia * omega**2, kv=2 * SERVO_DAMPING * inertia * omega)
+    act.set_to_position(kp=inertia * omega**2, kv=2 * CRANK_SERVO_DAMPING * inertia * omega)
     return spec
 
 
-def dead_centre_run(
-    spec: mujoco.MjSpec,
-    meta: ModelMetadata,
-    chain: CylinderCrank,
-    scenario: Scenario,
-    *,
-    name: str,
-) -> tuple[Verdict, Trace]:
+def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trace]:
     """Drive the crank through theta2 = branch * pi and judge the reversal of s_dot."""
+    meta, name = subject.meta, subject.name
+    chain = cast(CylinderCrank, subject.chain)  # the scenario of the cylinder crank's record
     crank = meta.joint_for(chain.output_name)
     slide = meta.joint(meta.input_joint)
-    instrumented = instrument(crank_driven(spec, meta, crank.joint))
+    instrumented = instrument(crank_driven(subject.spec.copy(), meta, crank.joint))
     model = configured(instrumented.model, timestep=scenario.timestep, gravity=scenario.gravity)
     theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
     dead = meta.branch * math.pi
@@ -184,12 +177,11 @@ def dead_centre_run(
 def _main_run(mask: BoolArray) -> BoolArray:
     """The longest run of consecutive True samples of `mask` (the crank's main sweep;
     a start-up sag under gravity, before the servo takes hold, is not part of it)."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    starts, stops = edges[::2], edges[1::2]
     out = np.zeros_like(mask)
-    if starts.size:
-        k = int(np.argmax(stops - starts))
-        out[starts[k] : stops[k]] = True
+    runs = true_runs(mask)
+    if runs:
+        a, b = max(runs, key=lambda r: r[1] - r[0])
+        out[a:b] = True
     return out
 
 

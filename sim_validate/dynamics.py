@@ -15,13 +15,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from analytic.chain import Chain
 from mjcf.metadata import ModelMetadata
 from sim_validate import drawing
 from sim_validate.compare import Comparison, Paired, compare, pair, pairing_rule
-from sim_validate.instrument import Instrumented
 from sim_validate.scenario import Scenario, input_reference, resolve_target
-from sim_validate.simulate import Trajectory, configured, simulate_batch
+from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
+from sim_validate.subject import Subject
 from sim_validate.trace import FloatArray, Trace
 from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
 
@@ -37,11 +36,11 @@ class ScenarioRun:
 
 
 def control_sequence(
-    model: mujoco.MjModel, meta: ModelMetadata, reference: FloatArray, actuator: str
+    model: mujoco.MjModel, meta: ModelMetadata, reference: FloatArray
 ) -> FloatArray:
-    """Controls (nstep, nu): the position servo `actuator` follows the input reference
+    """Controls (nstep, nu): the position servo `meta.actuator` follows the input reference
     (converted to its joint's qpos and its gear); every other actuator gets zero."""
-    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, meta.actuator)
     jid = int(model.actuator_trnid[aid, 0])
     joint = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)
     offset = meta.joint(joint).offset if joint is not None else 0.0
@@ -50,60 +49,55 @@ def control_sequence(
     return ctrl
 
 
-def drive(
-    instrumented: Instrumented,
-    meta: ModelMetadata,
-    chain: Chain[object],
-    scenario: Scenario,
-    *,
-    name: str,
-    scenario_name: str = "stroke",
-) -> ScenarioRun:
-    """Simulate `scenario` (the input driven out to its target and back) and compare."""
-    target = resolve_target(scenario, meta.initial_input, meta.stroke, chain.input_unit)
-    model = configured(instrumented.model, timestep=scenario.timestep, gravity=scenario.gravity)
+def stroke_controls(subject: Subject, scenario: Scenario) -> tuple[mujoco.MjModel, FloatArray]:
+    """The subject's model configured for `scenario` and the controls that drive its input
+    out to the scenario's target and back."""
+    meta = subject.meta
+    target = resolve_target(scenario, meta.initial_input, meta.stroke, subject.chain.input_unit)
+    model = configured(subject.model, timestep=scenario.timestep, gravity=scenario.gravity)
     reference = input_reference(scenario, meta.initial_input, target)
-    ctrl = control_sequence(model, meta, reference, meta.actuator)
-    (traj,) = simulate_batch([model], [ctrl])
-    return judge(instrumented, model, meta, chain, scenario, traj, name, scenario_name)
+    return model, control_sequence(model, meta, reference)
 
 
-def judge(
-    instrumented: Instrumented,
+def judge_run(
+    subject: Subject,
     model: mujoco.MjModel,
-    meta: ModelMetadata,
-    chain: Chain[object],
     scenario: Scenario,
     traj: Trajectory,
-    name: str,
-    scenario_name: str,
+    *,
+    scenario_name: str = "stroke",
 ) -> ScenarioRun:
     """Pair, compare and package one simulated run (truncated where it diverged)."""
     stop = len(traj.time) if traj.diverged_at is None else traj.diverged_at
     paired = pair(traj.time[:stop], traj.qpos[:stop], traj.qvel[:stop], pairing_rule(model))
-    comparison = compare(model, meta, chain, paired) if len(paired.time) else None
-    positions = instrumented.positions(traj.sensordata[: max(stop - 1, 0)])
+    comparison = compare(model, subject.meta, subject.chain, paired) if len(paired.time) else None
+    positions = subject.instrumented.positions(traj.sensordata[: max(stop - 1, 0)])
     trace = _trace(
-        instrumented, chain, name, scenario_name, comparison, paired, traj.time, positions
+        subject,
+        scenario_name=scenario_name,
+        comparison=comparison,
+        paired=paired,
+        state_time=traj.time,
+        positions=positions,
     )
     return ScenarioRun(scenario, traj, comparison, trace)
 
 
 def _trace(
-    instrumented: Instrumented,
-    chain: Chain[object],
-    name: str,
+    subject: Subject,
+    *,
     scenario_name: str,
     comparison: Comparison | None,
     paired: Paired,
     state_time: FloatArray,
     positions: FloatArray,
 ) -> Trace:
+    instrumented, chain = subject.instrumented, subject.chain
     n = len(paired.time)  # = len(positions): sample k pairs states k, k+1; k is sensed
     frame_time, points = drawing.frames(instrumented, state_time[:n], positions)
     empty = np.zeros(n)
     return Trace(
-        name=name,
+        name=subject.name,
         scenario=scenario_name,
         time=paired.time,
         input_name=chain.input_name,
@@ -141,7 +135,8 @@ def dynamics_verdict(run: ScenarioRun, half: ScenarioRun) -> Verdict:
                 "relative",
                 (
                     f"the simulation diverged at t = {t:.4g} s (step {k}, dt = "
-                    f"{r.scenario.timestep:g} s): NaN, a bad acceleration reset or |qvel| > 1e4; "
+                    f"{r.scenario.timestep:g} s): NaN, a bad acceleration reset or |qvel| > "
+                    f"{DIVERGED_QVEL:g}; "
                     "stiffen or damp the servo less, or reduce the timestep",
                 ),
                 {"diverged_at_step": k, "diverged_at_time": t, "order": None},

@@ -14,19 +14,16 @@ import math
 import mujoco
 import numpy as np
 
-from analytic.chain import Chain
-from mjcf.loader import LoadedModel
 from mjcf.measure import Mismatch, compare_geometry, measure_geometry, pose_qpos
-from sim_validate.instrument import Instrumented
-from sim_validate.kinematics import sample_inputs
+from sim_validate.singular import sample_inputs
+from sim_validate.subject import Subject
 from sim_validate.verdict import GEOMETRY_TOL, Verdict
 
 
-def closure_residuals(
-    instrumented: Instrumented, loaded: LoadedModel, chain: Chain[object]
-) -> float:
+def closure_residuals(subject: Subject) -> float:
     """Largest distance [m] between the two sites of any connect, over analytic poses."""
-    model, meta = instrumented.model, loaded.metadata
+    instrumented, meta, chain = subject.instrumented, subject.meta, subject.chain
+    model = instrumented.model
     data = mujoco.MjData(model)
     site = {
         n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in instrumented.site_names
@@ -69,15 +66,13 @@ def _finding(m: Mismatch) -> str:
     )
 
 
-def geometry_verdict(
-    instrumented: Instrumented, loaded: LoadedModel, chain: Chain[object]
-) -> Verdict:
+def geometry_verdict(subject: Subject) -> Verdict:
     """Measured parameters, initial input and branch vs declared; loop closure over the stroke."""
-    meta = loaded.metadata
-    measured = measure_geometry(loaded)
+    meta = subject.meta
+    measured = measure_geometry(subject.loaded)
     mismatches = compare_geometry(meta, measured, tol=GEOMETRY_TOL)
     findings = [_finding(m) for m in mismatches]
-    closure = closure_residuals(instrumented, loaded, chain)
+    closure = closure_residuals(subject)
     if closure > GEOMETRY_TOL:
         findings.append(
             f"the loop does not close at analytic poses over the stroke: residual up to "

@@ -13,14 +13,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from analytic.errors import SimValidateError
+from sim_validate.errors import ClosureError
 from sim_validate.trace import FloatArray
 
 _PREFIX = "sim_validate:pos:"
-
-
-class ClosureError(SimValidateError, ValueError):
-    """A loop closed by a form of equality the suite cannot measure."""
 
 
 @dataclass(frozen=True)

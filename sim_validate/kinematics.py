@@ -10,11 +10,12 @@ J at that pose.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from analytic.errors import SimValidateError
 from mjcf.constraints import (
     equality_jacobian,
     mobilities_and_null_vectors,
@@ -22,16 +23,11 @@ from mjcf.constraints import (
 )
 from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
-from sim_validate.compare import analytic_ratio, joint_columns, singular_mask
+from sim_validate.compare import analytic_ratio, joint_columns
+from sim_validate.errors import MobilityError
+from sim_validate.singular import sample_inputs
 from sim_validate.trace import FloatArray
 from sim_validate.verdict import KINEMATICS_TOL, Verdict
-
-# Analytic poses per stroke at which the null space is compared.
-POSE_SAMPLES = 25
-
-
-class MobilityError(SimValidateError, ValueError):
-    """A model whose loops leave it with a mobility other than one."""
 
 
 def mobility_error(mob: int, nv: int, *, where: str) -> MobilityError:
@@ -53,13 +49,7 @@ def require_mobility_one(model: mujoco.MjModel, data: mujoco.MjData, *, where: s
     return n
 
 
-def sample_inputs(meta: ModelMetadata, chain: Chain[object], n: int = POSE_SAMPLES) -> FloatArray:
-    """n inputs spread over the actuator's stroke, off the singular neighbourhoods."""
-    x = np.linspace(*meta.stroke, n)
-    return x[~singular_mask(chain, x, meta.branch)]
-
-
-def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[object]) -> Verdict:
+def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any]) -> Verdict:
     """Null-space ratio of the model vs analytic J at analytic poses over the stroke."""
     data = mujoco.MjData(model)
     xs = sample_inputs(meta, chain)

@@ -22,16 +22,7 @@ from importlib import import_module
 from pathlib import Path
 from typing import Any
 
-from analytic.chain import Chain
 from sim_validate.trace import Trace
-
-
-def singular_inputs(chain: Chain[Any], branch: Any) -> dict[str, float]:
-    """Label -> input value of each singular configuration, drawn in the recording."""
-    return {
-        f"{s.kind.value} at {chain.input_name} = {s.input:.4g}": s.input
-        for s in chain.singularities(branch=branch)
-    }
 
 
 def _worker_init() -> None:

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim_validate.atomic import atomic_path
+from mjcf.atomic import atomic_path
 from sim_validate.trace import BoolArray, Trace
 
 if TYPE_CHECKING:

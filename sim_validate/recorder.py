@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from sim_validate.atomic import atomic_path
+from mjcf.atomic import atomic_path
 from sim_validate.trace import FloatArray, Trace
 
 if TYPE_CHECKING:

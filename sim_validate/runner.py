@@ -12,17 +12,20 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from mjcf.atomic import OutputError, check_output_dir
 from mjcf.bundled import BUNDLED, bundled_path
-from sim_validate.atomic import OutputError, check_output_dir
+from sim_validate import pipeline
 from sim_validate.errors import UsageError
 from sim_validate.outputs import OutputWriter, Pending
 from sim_validate.scenario import Scenario
+from sim_validate.subject import Subject
 from sim_validate.summary import summary_document, write_summary
-from sim_validate.validate import ModelReport, check_model, model_name, validate_model
+from sim_validate.validate import ModelReport, model_name, prepare_file, report_of
 
 
 @dataclass(frozen=True)
@@ -65,15 +68,17 @@ def run_models(
 ) -> list[ModelReport]:
     """Validate each model in turn; with `out`, write its outputs (through `writer`, made
     here if not given, and closed here in every case) and the summary. Every model is
-    checked first (check_model), so a bad one writes nothing at all."""
+    read once and checked first (prepare_file), so a bad one writes nothing at all."""
     progress: _Progress | None = None
     try:
-        for ref in refs:
-            check_model(ref.path, scenario=scenario)
+        subjects = [
+            prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
+            for r in refs
+        ]
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write
-            return [validate_model(r.path, scenario=scenario, name=r.name) for r in refs]
+            return [_validate(s, scenario) for s in subjects]
         with contextlib.suppress(OSError):  # an unusable path is diagnosed just below
             out.mkdir(parents=True, exist_ok=True)
         check_output_dir(out)
@@ -81,9 +86,9 @@ def run_models(
         writer = writer or OutputWriter()
         writer.warm_up()
         progress = _Progress(out, scenario)
-        for ref in refs:
-            report = validate_model(ref.path, scenario=scenario, name=ref.name)
-            progress.add(report, writer.submit(out, ref.name, report.traces, report.singular))
+        for subject in subjects:
+            report = _validate(subject, scenario)
+            progress.add(report, writer.submit(out, report.name, report.traces, report.singular))
         return progress.wait()
     except BaseException:
         if writer is not None:
@@ -95,6 +100,13 @@ def run_models(
     finally:
         if writer is not None:
             writer.close()
+
+
+def _validate(subject: Subject, scenario: Scenario) -> ModelReport:
+    t = time.perf_counter()
+    (judgement,) = pipeline.judge([subject], scenario)
+    report = report_of(subject, judgement, scenario)
+    return dataclasses.replace(report, timings={"verdicts": time.perf_counter() - t})
 
 
 def _check_targets(out: Path, refs: Sequence[ModelRef]) -> None:

@@ -12,17 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from analytic.errors import SimValidateError
+from sim_validate.errors import ScenarioError
 from sim_validate.trace import FloatArray
 
 # Fraction of the actuator's stroke kept free at the far end of the drive: a position
 # servo lags and overshoots a little, and the profile must stay inside the limits.
-STROKE_MARGIN = 0.05
-
-
-class ScenarioError(SimValidateError, ValueError):
-    """A scenario that cannot be run on a model: a stroke outside the actuator's limits,
-    a non-positive duration or timestep."""
+DRIVE_MARGIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -63,7 +58,7 @@ class Scenario:
 
 def resolve_target(scenario: Scenario, x0: float, stroke: tuple[float, float], unit: str) -> float:
     """The input value the drive reaches: `scenario.target`, checked against the actuator's
-    stroke, or by default the stroke end farther from x0 less STROKE_MARGIN of the stroke."""
+    stroke, or by default the stroke end farther from x0 less DRIVE_MARGIN of the stroke."""
     lo, hi = stroke
     if not lo <= x0 <= hi:
         raise ScenarioError(
@@ -71,7 +66,7 @@ def resolve_target(scenario: Scenario, x0: float, stroke: tuple[float, float], u
             f"[{lo:.6g}, {hi:.6g}] {unit}; move the initial pose inside the stroke"
         )
     if scenario.target is None:
-        margin = STROKE_MARGIN * (hi - lo)
+        margin = DRIVE_MARGIN * (hi - lo)
         return hi - margin if hi - x0 >= x0 - lo else lo + margin
     if not lo <= scenario.target <= hi:
         raise ScenarioError(

@@ -16,10 +16,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjcf.atomic import write_text
 from sim_validate import __version__
-from sim_validate.atomic import write_text
 from sim_validate.scenario import Scenario
-from sim_validate.validate import VERDICT_ORDER, ModelReport
+from sim_validate.validate import ModelReport
 
 SCHEMA_VERSION = 1
 
@@ -63,10 +63,7 @@ def table(reports: Sequence[ModelReport]) -> str:
     head = f"{'model':<16} {'verdict':<12} {'error':>10} {'tolerance':>10}  result"
     lines = [head, "-" * len(head)]
     for r in reports:
-        for key in VERDICT_ORDER:
-            v = r.verdicts.get(key)
-            if v is None:
-                continue
+        for key, v in r.verdicts.items():
             extra = ""
             if key == "dynamics" and v.details.get("order") is not None:
                 extra = f"  (order {v.details['order']:.2f})"

@@ -7,16 +7,15 @@ top-level function from a list of designs to a list of per-design scalars
 or Dask across machines) can map it over chunks of designs. Results are reduced as they
 arrive (`SweepSummary`): memory does not grow with N.
 
-Every design is judged by the harness's own verdict code: geometry, kinematics, and
-dynamics with its dt / 2 repeat (the dead-centre scenario and all outputs are skipped).
-Designs of one kind share model sizes, so each chunk is simulated as one
-`simulate_batch` call per timestep.
+Every design is prepared and judged as a model file is (`sim_validate.subject.prepare`,
+`sim_validate.pipeline.judge`): the same pre-checks, geometry, kinematics, and dynamics with
+its dt / 2 repeat (the extra scenarios and all outputs are skipped). Designs of one kind
+share model sizes, so each chunk is simulated as one `simulate_batch` call per timestep.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -25,19 +24,14 @@ from typing import Any, NamedTuple
 
 import mujoco
 
-from analytic.chain import Chain
 from analytic.errors import SimValidateError
-from analytic.kinds import make_chain
 from mjcf.builder import build_spec
-from mjcf.loader import LoadedModel, validate
-from mjcf.metadata import ModelMetadata
-from sim_validate.designs import Design, SweepError, check_request, draw_designs
-from sim_validate.dynamics import control_sequence, dynamics_verdict, judge
-from sim_validate.geometry import geometry_verdict
-from sim_validate.instrument import Instrumented, instrument
-from sim_validate.kinematics import kinematics_verdict
-from sim_validate.scenario import Scenario, input_reference, resolve_target
-from sim_validate.simulate import configured, simulate_batch
+from mjcf.kinds import make_chain
+from sim_validate import pipeline
+from sim_validate.designs import Design, check_request, draw_designs
+from sim_validate.errors import SweepError
+from sim_validate.scenario import Scenario
+from sim_validate.subject import Subject, prepare
 from sim_validate.verdict import Verdict
 
 # Designs per chunk: one `simulate_batch` call per timestep and chunk. Large enough to
@@ -71,33 +65,33 @@ class DesignResult(NamedTuple):
 def evaluate_designs(
     designs: Sequence[Design], scenario: Scenario, nthread: int = 1
 ) -> list[DesignResult]:
-    """Build, simulate and judge `designs` (of one kind), in order. Pure: the result
-    depends on the designs and the scenario only (the rollout is bit-identical across
-    thread counts), so it can run on any worker, local or remote."""
+    """Build, prepare (the pre-checks every model gets), simulate and judge `designs` (of
+    one kind), in order, through the pipeline core. Pure: the result depends on the designs
+    and the scenario only (the rollout is bit-identical across thread counts), so it can run
+    on any worker, local or remote."""
     verdicts: list[dict[str, Verdict]] = [{} for _ in designs]
     failures = ["" for _ in designs]
-    built: list[_Built] = []
+    steps = [0 for _ in designs]
+    slots, subjects = [], []
     for i, d in enumerate(designs):
         try:
-            b = _build(d, i)
-            verdicts[i]["geometry"] = _geometry(b)
-            verdicts[i]["kinematics"] = kinematics_verdict(b.instrumented.model, b.meta, b.chain)
-            built.append(b)
+            subjects.append(_subject(d, scenario))
+            slots.append(i)
         except SimValidateError as exc:
             failures[i] = f"{type(exc).__name__}: {exc}"
-    steps = dict.fromkeys(range(len(designs)), 0)
     try:
-        judged = _dynamics(built, scenario, nthread)
+        found = pipeline.judge(subjects, scenario, nthread=nthread, extra_scenarios=False)
+        judged = list(zip(slots, found, strict=True))
     except SimValidateError:
         judged = []  # one design spoiled the batch: judge each alone to name it
-        for b in built:
+        for i, s in zip(slots, subjects, strict=True):
             try:
-                judged += _dynamics([b], scenario, 1)
+                judged += [(i, pipeline.judge([s], scenario, extra_scenarios=False)[0])]
             except SimValidateError as exc:
-                failures[b.slot] = f"{type(exc).__name__}: {exc}"
-    for b, verdict, n in judged:
-        verdicts[b.slot]["dynamics"] = verdict
-        steps[b.slot] = n
+                failures[i] = f"{type(exc).__name__}: {exc}"
+    for i, judgement in judged:
+        verdicts[i] = judgement.verdicts
+        steps[i] = judgement.steps
     results = []
     for i, d in enumerate(designs):
         v = verdicts[i]
@@ -113,72 +107,24 @@ def _why(v: Verdict) -> str:
     return f"{v.name} error {v.error:.3g} {v.unit} > tolerance {v.tolerance:g}{first}"
 
 
-@dataclass(frozen=True)
-class _Built:
-    """A design's compiled, instrumented model with what the verdicts need."""
-
-    slot: int  # position within the chunk
-    design: Design
-    chain: Chain[Any]
-    loaded: LoadedModel  # the metadata as read back from the compiled model
-    instrumented: Instrumented
-
-    @property
-    def meta(self) -> ModelMetadata:
-        return self.loaded.metadata
-
-
-def _build(design: Design, slot: int = 0) -> _Built:
-    """The design's model, built in memory by the project's builder (no files), compiled
-    once with the harness's position sensors, its metadata read back and checked as the
-    loader checks a file's."""
-    chain = make_chain(design.kind, design.parameter_dict())
+def _subject(design: Design, scenario: Scenario) -> Subject:
+    """The design's model, built in memory by the project's builder (no files) and
+    prepared as a model file is: compiled once with the loop-site sensors (nothing is
+    drawn), its metadata read back and checked, the pre-checks run."""
     built = build_spec(
-        chain,
+        make_chain(design.kind, design.parameter_dict()),
         branch=design.branch,
         initial_input=design.initial_input,
         stroke=design.stroke,
         name=f"{design.kind}-{design.index}",
     )
-    instrumented = instrument(built.spec, drawing=False)  # no recording: residual only
-    loaded = validate(instrumented.model, path=f"<{design.kind} design #{design.index}>")
-    return _Built(slot, design, chain, loaded, instrumented)
-
-
-def _geometry(b: _Built) -> Verdict:
-    """The harness's geometry verdict on the in-memory model."""
-    return geometry_verdict(b.instrumented, b.loaded, b.chain)
-
-
-def _dynamics(
-    built: Sequence[_Built], scenario: Scenario, nthread: int
-) -> list[tuple[_Built, Verdict, int]]:
-    """The stroke scenario at dt and at dt / 2 for every design, one `simulate_batch`
-    call per timestep, judged by the harness's `judge` and `dynamics_verdict`."""
-    if not built:
-        return []
-    runs = []
-    for sc in (scenario, scenario.halved()):
-        models, controls = [], []
-        for b in built:
-            target = resolve_target(sc, b.meta.initial_input, b.meta.stroke, b.chain.input_unit)
-            model = configured(b.instrumented.model, timestep=sc.timestep, gravity=sc.gravity)
-            reference = input_reference(sc, b.meta.initial_input, target)
-            models.append(model)
-            controls.append(control_sequence(model, b.meta, reference, b.meta.actuator))
-        trajectories = simulate_batch(models, controls, nthread=nthread)
-        runs.append(
-            [
-                judge(b.instrumented, m, b.meta, b.chain, sc, t, b.meta.kind, "stroke")
-                for b, m, t in zip(built, models, trajectories, strict=True)
-            ]
-        )
-        del trajectories
-    nstep = scenario.nstep + scenario.halved().nstep
-    return [
-        (b, dynamics_verdict(run, half), nstep)
-        for b, run, half in zip(built, runs[0], runs[1], strict=True)
-    ]
+    return prepare(
+        built.spec,
+        name=design.kind,
+        where=f"<{design.kind} design #{design.index}>",
+        scenario=scenario,
+        drawing=False,
+    )
 
 
 def evaluate_design(design: Design, scenario: Scenario) -> DesignResult:
@@ -371,10 +317,6 @@ def _ignore(message: str) -> None:
 def quiet_mujoco() -> None:
     """Route MuJoCo's warnings of this process to `_ignore` (also a pool initializer)."""
     mujoco.set_mju_user_warning(_ignore)
-
-
-def default_jobs() -> int:
-    return min(DEFAULT_JOBS, os.cpu_count() or 1)
 
 
 def summary_text(summary: SweepSummary) -> str:

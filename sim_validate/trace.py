@@ -45,3 +45,10 @@ class Trace:
     frame_time: FloatArray  # shape (m,) [s]: times of the mechanism drawing, m <= n
     points: dict[str, FloatArray]  # point name -> shape (m, 2) [m], positions in the plane
     links: tuple[tuple[str, ...], ...]  # polylines through point names, one per link
+
+
+def true_runs(mask: BoolArray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs, stop exclusive, of the runs of consecutive True in `mask`."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]

@@ -4,9 +4,9 @@
     report = validate_model("mjcf/cylinder_crank.xml", out="logs")
     assert report.passed, report.explain()
 
-Data flow: file -> (mjcf) compiled model + metadata -> analytic chain -> geometry,
-kinematics and dynamics verdicts (and the dead-centre scenario for a cylinder crank) ->
-report, recording, plot.
+Data flow: file -> (mjcf) spec, read once -> a prepared subject (compiled with sensors,
+metadata checked, pre-checks; `sim_validate.subject`) -> the pipeline core's verdicts
+(`sim_validate.pipeline.judge`) -> report, recording, plot.
 """
 
 from __future__ import annotations
@@ -17,32 +17,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
-import numpy as np
-
 from analytic.chain import Chain
-from analytic.cylinder_crank import CylinderCrank
-from analytic.kinds import make_chain
-from mjcf.errors import ModelGeometryError
-from mjcf.loader import LoadedModel, load_model, load_spec
+from mjcf.loader import load_spec
+from sim_validate import pipeline
 from sim_validate.compare import pairing_rule
-from sim_validate.dead_centre import dead_centre_run
-from sim_validate.dynamics import drive, dynamics_verdict
-from sim_validate.geometry import geometry_verdict
-from sim_validate.instrument import instrument
-from sim_validate.kinematics import kinematics_verdict, require_mobility_one
-from sim_validate.outputs import singular_inputs
-from sim_validate.scenario import Scenario, ScenarioError, resolve_target
+from sim_validate.pipeline import Judgement
+from sim_validate.scenario import Scenario
+from sim_validate.singular import singular_inputs
+from sim_validate.subject import Subject, prepare
 from sim_validate.trace import Trace
 from sim_validate.verdict import Verdict
-
-VERDICT_ORDER = ("geometry", "kinematics", "dynamics", "dead-centre")
-
-# A loop open by more than this at the initial pose is not assembled: the model cannot be
-# validated at all (bad input, exit 2). Below it an open loop is a failed geometry verdict
-# with its figure (GEOMETRY_TOL, 1e-9 m). 0.1 mm is far above the round-off of XML written
-# at 6 significant digits (~1e-6 m on metre-scale models) and below any real assembly slip.
-ASSEMBLY_TOL = 1e-4  # [m]
 
 
 @dataclass(frozen=True)
@@ -98,39 +82,40 @@ def model_name(path: Path) -> str:
     return path.stem.replace("_", "-")
 
 
-def check_model(
-    path: str | Path, *, scenario: Scenario, chain: Chain[Any] | None = None
-) -> tuple[LoadedModel, Chain[Any]]:
-    """Load the model and check, before any simulation, that it can be validated at all
-    under `scenario`: the loader's checks (file, MJCF, metadata, names), every loop closed
-    at the initial pose within ASSEMBLY_TOL, mobility one there, and the scenario's stroke
-    target within the actuator's stroke. Raises a SimValidateError subclass naming the
-    problem; returns the loaded model and the chain it is compared against."""
-    loaded = load_model(path)
-    meta, model = loaded.metadata, loaded.model
-    chain = chain if chain is not None else make_chain(meta.kind, meta.parameters)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    for loop in meta.loops:
-        s1, s2 = (
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in (loop.site1, loop.site2)
-        )
-        gap = float(np.linalg.norm(data.site_xpos[s1] - data.site_xpos[s2]))
-        if not gap <= ASSEMBLY_TOL:
-            raise ModelGeometryError(
-                f"loop {loop.equality!r} does not close at the initial pose in {str(path)!r}: "
-                f"its sites {loop.site1!r} and {loop.site2!r} are {gap:.3g} m apart (tolerance "
-                f"{ASSEMBLY_TOL:g} m); place the bodies so that the two sites of the cut at "
-                f"{loop.point} coincide at qpos0, or rebuild the model with sim-validate new"
-            )
-    require_mobility_one(
-        model, data, where=f"the initial pose of {str(path)!r} (input {meta.initial_input:.6g})"
+def prepare_file(
+    path: str | Path,
+    *,
+    scenario: Scenario,
+    name: str | None = None,
+    chain: Chain[Any] | None = None,
+    drawing: bool = True,
+) -> Subject:
+    """Read the model file once and prepare it for judging (`sim_validate.subject.prepare`:
+    the loader's checks, assembly, mobility, the scenario's target). Raises a
+    SimValidateError subclass naming the problem."""
+    path = Path(path)
+    return prepare(
+        load_spec(path),
+        name=name or model_name(path),
+        where=str(path),
+        scenario=scenario,
+        chain=chain,
+        drawing=drawing,
     )
-    try:
-        resolve_target(scenario, meta.initial_input, meta.stroke, chain.input_unit)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{str(path)!r}: {exc}") from exc
-    return loaded, chain
+
+
+def report_of(subject: Subject, judgement: Judgement, scenario: Scenario) -> ModelReport:
+    """The report of one judged subject."""
+    return ModelReport(
+        name=subject.name,
+        path=subject.where,
+        kind=subject.meta.kind,
+        verdicts=judgement.verdicts,
+        scenario=scenario,
+        pairing=pairing_rule(subject.model),
+        traces=judgement.traces,
+        singular=singular_inputs(subject.chain, subject.meta.branch),
+    )
 
 
 def validate_model(
@@ -154,43 +139,14 @@ def validate_model(
     """
     scenario = scenario or Scenario()
     t0 = time.perf_counter()
-    loaded, chain = check_model(path, scenario=scenario, chain=chain)
-    name = name or model_name(Path(path))
-    meta = loaded.metadata
-    instrumented = instrument(load_spec(path), drawing=drawing or out is not None)
-    timings = {"load": time.perf_counter() - t0}
-
-    verdicts: dict[str, Verdict] = {}
-    t = time.perf_counter()
-    verdicts["geometry"] = geometry_verdict(instrumented, loaded, chain)
-    verdicts["kinematics"] = kinematics_verdict(instrumented.model, meta, chain)
-    timings["geometry+kinematics"] = time.perf_counter() - t
-
-    t = time.perf_counter()
-    run = drive(instrumented, meta, chain, scenario, name=name)
-    half = drive(instrumented, meta, chain, scenario.halved(), name=name)
-    verdicts["dynamics"] = dynamics_verdict(run, half)
-    traces = [run.trace]
-    timings["dynamics"] = time.perf_counter() - t
-
-    if isinstance(chain, CylinderCrank):
-        t = time.perf_counter()
-        dc_verdict, dc_trace = dead_centre_run(load_spec(path), meta, chain, scenario, name=name)
-        verdicts["dead-centre"] = dc_verdict
-        traces.append(dc_trace)
-        timings["dead-centre"] = time.perf_counter() - t
-
-    report = ModelReport(
-        name=name,
-        path=str(path),
-        kind=meta.kind,
-        verdicts=verdicts,
-        scenario=scenario,
-        pairing=pairing_rule(loaded.model),
-        timings=timings,
-        traces=tuple(traces),
-        singular=singular_inputs(chain, meta.branch),
+    subject = prepare_file(
+        path, scenario=scenario, name=name, chain=chain, drawing=drawing or out is not None
     )
+    t1 = time.perf_counter()
+    (judgement,) = pipeline.judge([subject], scenario)
+    report = report_of(subject, judgement, scenario)
+    timings = {"load": t1 - t0, "verdicts": time.perf_counter() - t1}
+    report = dataclasses.replace(report, timings=timings)
     if out is not None:
         report = write_outputs(report, Path(out))
     return report

@@ -10,12 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-# Geometry [m]: measured link lengths vs declared ones, and the loop residual at analytic
-# poses over the stroke. Correct models (builder output, full-precision XML): <= 6e-16 m
-# residual and <= 2e-16 m length mismatch. Faults to catch: a link 1 % too long is >= 2e-3 m
-# on the bundled models. 1e-9 m leaves six decades below the fault and accepts hand-written
-# models whose numbers carry ten significant digits.
-GEOMETRY_TOL = 1e-9
+from mjcf import measure
+
+# Geometry [m]: defined with the measurement it applies to (mjcf.measure), where the
+# figures behind it are.
+GEOMETRY_TOL = measure.GEOMETRY_TOL
 
 # Kinematics (relative to the largest |J| over the samples): null vector of the equality
 # constraint Jacobian vs analytic J at exact analytic poses. Correct models: 1e-15..4e-14.
@@ -24,10 +23,10 @@ GEOMETRY_TOL = 1e-9
 KINEMATICS_TOL = 1e-9
 
 # Dynamics (max |sim - pred| / max |sim|, dt = 1 ms, gravity on, Euler, midpoint pairing).
-# Correct bundled models: see DYNAMICS_FLOOR_NOTE in the README (<= 1.2e-5 measured on the
-# cylinder crank's cylinder angle). Faults: an equality at MuJoCo's default softness gives
-# 4e-2 (cylinder crank), a link 1 % too long >= 1e-2. 1e-4 sits a decade above the floor
-# and more than two below the smallest fault.
+# Correct bundled models: 6.0e-7 .. 6.3e-6 (`sim-validate run`; the README's verdict table;
+# the worst, 6.3e-6, on the cylinder crank's cylinder angle). Faults: an equality at
+# MuJoCo's default softness gives 4e-2 (cylinder crank), a link 1 % too long >= 1e-2.
+# 1e-4 sits a decade above the floor and more than two below the smallest fault.
 DYNAMICS_TOL = 1e-4
 
 # Observed order of convergence below which an error that fails is blamed on the model

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from analytic import CylinderCrank, FourBar, ParameterError, Series, SliderCrank
-from analytic.series import branches
 
 SEED = 20260  # one seed for every generator: failures reproduce
 
@@ -67,7 +66,7 @@ def excavators(n: int, salt: int = 4) -> list[Series]:
     for cc, fb in zip(cranks, bars, strict=True):
         try:
             ex = Series(cc, fb, float(g.uniform(-np.pi, np.pi)))
-            widths = [np.subtract(*ex.input_range(branch=b)) for b in branches(ex)]
+            widths = [np.subtract(*ex.input_range(branch=b)) for b in ex.branches()]
         except ParameterError:
             continue
         # keep series whose assembly range is a real interval on every branch, not a sliver
@@ -85,7 +84,7 @@ def configurations(chain: Any, n: int, salt: int) -> Iterator[tuple[Any, np.ndar
     """(branch, inputs) pairs: n inputs per branch, uniform over the range, at least
     SINGULAR_MARGIN of the range away from the ends and from every singular input."""
     g = rng(salt)
-    for b in branches(chain):
+    for b in chain.branches():
         try:
             lo, hi = (
                 chain.input_range(branch=b) if isinstance(chain, Series) else chain.input_range()

@@ -11,8 +11,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from analytic import KINDS, ParameterError, SimValidateError, make_chain, parameter_units
-from analytic.series import Series, branches
+from analytic import ParameterError, Series, SimValidateError
+from mjcf.kinds import KINDS, make_chain, parameter_units
 
 # Examples per property: enough to hit each validation rule and each chain kind many
 # times while keeping the whole analytic suite under ~20 s.
@@ -40,7 +40,7 @@ def _finite(values: dict[str, np.ndarray]) -> None:
 
 
 def _exercise(chain: Any, u: list[float], raw: list[float]) -> None:
-    for b in branches(chain):
+    for b in chain.branches():
         try:
             if isinstance(chain, Series):
                 lo, hi = chain.input_range(branch=b)

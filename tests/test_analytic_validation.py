@@ -1,4 +1,4 @@
-"""Every validation error, with its message; the public API; the kinds registry."""
+"""Every validation error of the analytic chains, with its message; what every chain declares."""
 
 from __future__ import annotations
 
@@ -8,9 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import analytic
 from analytic import (
-    KINDS,
     AssemblyError,
     CylinderCrank,
     FourBar,
@@ -18,9 +16,6 @@ from analytic import (
     Series,
     SingularityError,
     SliderCrank,
-    kind_of,
-    make_chain,
-    parameter_units,
 )
 
 EXCAVATOR = {
@@ -60,21 +55,6 @@ BAD_PARAMETERS: list[tuple[Callable[[], Any], str]] = [
         lambda: Series(CylinderCrank(1.0, 0.4, 0.1), FourBar(4, 1, 4, 3), float("nan")),
         r"alpha=nan",
     ),
-    (lambda: make_chain("crank", {}), r"unknown chain kind 'crank'; known kinds: cylinder-crank"),
-    (
-        lambda: make_chain("four-bar", {"l1": 1, "l2": 1, "l3": 1}),
-        r"missing l4; expected exactly l1, l2, l3, l4",
-    ),
-    (
-        lambda: make_chain("slider-crank", {"l2": 1, "l3": 2, "e": 0, "x": 1}),
-        r"unexpected x; expected exactly l2, l3, e",
-    ),
-    (
-        lambda: make_chain("slider-crank", {"l2": "1", "l3": 2, "e": True}),
-        r"must be numbers; got l2='1', e=True \(expected l2 \[m\], l3 \[m\], e \[m\]\)",
-    ),
-    (lambda: parameter_units("bucket"), r"unknown chain kind 'bucket'"),
-    (lambda: kind_of(object()), r"no registered kind describes"),
 ]
 
 
@@ -90,7 +70,11 @@ def test_bad_parameters_raise_parameter_error_with_message(
 
 FB = FourBar(3.0, 2.0, 2.0, 2.0)  # triple rocker: theta2 in [-1.82, 1.82]
 SC = SliderCrank(1.0, 3.0, 0.5)
-EX = make_chain("excavator", EXCAVATOR)
+EX = Series(
+    CylinderCrank(EXCAVATOR["l1"], EXCAVATOR["l2"], EXCAVATOR["e"]),
+    FourBar(EXCAVATOR["out.l1"], EXCAVATOR["out.l2"], EXCAVATOR["out.l3"], EXCAVATOR["out.l4"]),
+    EXCAVATOR["alpha"],
+)
 
 BAD_CALLS: list[tuple[Callable[[], Any], type[Exception], str]] = [
     (lambda: FB.pose(0.0, branch=0), ParameterError, r"branch must be \+1 or -1, got 0"),
@@ -143,12 +127,6 @@ def test_bad_calls_raise_with_message(
         call()
 
 
-def test_every_exported_name_resolves() -> None:
-    for name in analytic.__all__:
-        assert getattr(analytic, name) is not None, name
-    assert len(set(analytic.__all__)) == len(analytic.__all__)
-
-
 def test_chains_declare_units_and_output_pivot() -> None:
     for chain in (CylinderCrank(1.0, 0.4, 0.1), FB, SC, EX):
         pts = chain.points(np.mean(_any_range(chain)), branch=_any_branch(chain))
@@ -158,33 +136,9 @@ def test_chains_declare_units_and_output_pivot() -> None:
 
 
 def _any_branch(chain: Any) -> Any:
-    return (1, 1) if isinstance(chain, Series) else 1
+    return chain.branches()[0]
 
 
 def _any_range(chain: Any) -> tuple[float, float]:
-    if isinstance(chain, Series):
-        return chain.input_range(branch=(1, 1))
-    lo, hi = chain.input_range()
+    lo, hi = chain.input_range(branch=_any_branch(chain))
     return lo, hi
-
-
-@pytest.mark.parametrize("kind", list(KINDS))
-def test_kinds_round_trip_through_parameters(kind: str) -> None:
-    examples = {
-        "cylinder-crank": {"l1": 1.0, "l2": 0.4, "e": 0.1},
-        "four-bar": {"l1": 4.0, "l2": 1.0, "l3": 4.0, "l4": 3.0},
-        "slider-crank": {"l2": 1.0, "l3": 3.0, "e": 0.5},
-        "excavator": EXCAVATOR,
-    }
-    chain = make_chain(kind, examples[kind])
-    assert kind_of(chain) == kind
-    assert chain.parameters() == examples[kind]
-    assert list(parameter_units(kind)) == list(chain.parameters())
-    assert make_chain(kind, chain.parameters()) == chain
-
-
-def test_excavator_is_the_lecture_bucket() -> None:
-    assert isinstance(EX, Series)
-    assert isinstance(EX.first, CylinderCrank) and isinstance(EX.second, FourBar)
-    assert parameter_units("excavator")["alpha"] == "rad"
-    assert EX.kind == "series"

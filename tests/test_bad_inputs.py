@@ -315,7 +315,7 @@ GENERIC: tuple[Case, ...] = (
     Case("new-bad-branch", (*NEW, "--l1", "0.5", "--l2", "0.3", "--e", "0.05", "--branch", "3"),
          ("branch must be +1 or -1", "3")),
     Case("new-branch2-not-excavator", (*NEW, "--l1", "0.5", "--l2", "0.3", "--e", "0.05",
-                                       "--branch2", "1"), ("--branch2", "excavator only")),
+                                       "--branch2", "1"), ("--branch2", "chains in series only")),
     Case("new-would-overwrite", ("new", "cylinder-crank", "-o", "notes.txt", "--l1", "0.5",
                                  "--l2", "0.3", "--e", "0.05"), ("'notes.txt' exists", "--force"),
          {"notes.txt": "a regular file\n"}),

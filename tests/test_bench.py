@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -16,6 +17,7 @@ NAMES = {
     "harness+recording",
     "harness+recording+plot",
     "analytic J",
+    f"mj_step x {os.cpu_count() or 1} cores",
 }
 
 
@@ -35,7 +37,9 @@ def test_bench_json_keys(capsys: pytest.CaptureFixture[str]) -> None:
         "harness_to_rollout",
         "harness_recording_to_rollout",
         "log_per_value_s",
+        "sweep_to_every_core",
     }
+    assert doc["every_core_steps_per_second"] > 0
 
 
 def test_bench_table(capsys: pytest.CaptureFixture[str]) -> None:

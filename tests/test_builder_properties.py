@@ -17,11 +17,11 @@ import hypothesis.strategies as st
 from hypothesis import HealthCheck, given, settings
 
 from analytic.errors import SimValidateError
-from analytic.kinds import KINDS
 from mjcf.builder import new_model
 from mjcf.bundled import BUNDLED
+from mjcf.kinds import KINDS
 from sim_validate.scenario import Scenario
-from sim_validate.validate import check_model
+from sim_validate.validate import prepare_file
 
 EXAMPLES_PER_KIND = 15  # a build costs ~50 ms; the seeded random tests of mjcf go deeper
 
@@ -56,7 +56,7 @@ def _property(kind: str, params: dict[str, float], branch: Any, path: Path) -> N
     except SimValidateError:
         assert not path.exists(), "a refused model must not be written"
         return
-    check_model(path, scenario=Scenario(duration=0.5))
+    prepare_file(path, scenario=Scenario(duration=0.5))
 
 
 def _test(kind: str) -> Any:

@@ -16,7 +16,7 @@ import pytest
 from analytic.cylinder_crank import CylinderCrank
 from mjcf.builder import new_model
 from mjcf.bundled import BUNDLED, bundled_path
-from sim_validate import cli, validate
+from sim_validate import cli, subject
 from sim_validate.validate import validate_model
 
 RERUN = Path(sys.executable).parent / "rerun"
@@ -143,7 +143,7 @@ def test_jacobian_with_a_slip_fails_kinematics_and_dynamics_not_geometry() -> No
 
 
 def test_check_exits_1_on_a_jacobian_slip(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setattr(validate, "make_chain", lambda kind, p: SlippedCylinderCrank(**p))
+    monkeypatch.setattr(subject, "make_chain", lambda kind, p: SlippedCylinderCrank(**p))
     code = cli.main(["check", str(bundled_path("cylinder-crank")), "--out", str(tmp_path)])
     assert code == 1
 

@@ -7,7 +7,6 @@ import mujoco
 import numpy as np
 import pytest
 
-import mjcf
 from mjcf.bundled import BUNDLED
 from mjcf.constraints import loop_residual, mobility, null_vector
 from mjcf.custom_fields import REQUIRED_FIELDS, describe_fields, read_metadata, write_metadata
@@ -17,11 +16,6 @@ from mjcf.measure import set_pose
 from mjcf.xml_writer import to_xml
 
 NAMES = list(BUNDLED)
-
-
-def test_public_api_resolves() -> None:
-    for name in mjcf.__all__:
-        assert getattr(mjcf, name) is not None, name
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -64,7 +58,7 @@ def test_set_pose_closes_the_loops_along_the_stroke(name: str) -> None:
     for x in np.linspace(*md.stroke, 7):
         set_pose(model, data, md, chain, x)
         assert loop_residual(data) < 1e-12
-        assert mobility(model, data)[0] == 1
+        assert mobility(model, data) == 1
         # The null vector's output/input ratio is the analytic Jacobian.
         n = null_vector(model, data)
         jac = chain.jacobian(x, branch=md.branch)

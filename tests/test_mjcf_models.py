@@ -84,7 +84,7 @@ def test_mobility_is_one(loaded: LoadedModel) -> None:
     # the smallest kept singular value of the bundled models is far above it.
     assert int(np.sum(sigma > RANK_TOL * sigma[0])) == model.nv - 1
     assert sigma[-1] / sigma[0] > 1e-3
-    assert mobility(model, data)[0] == 1
+    assert mobility(model, data) == 1
 
 
 def test_initial_pose_closes_the_loops(loaded: LoadedModel) -> None:

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from analytic.errors import ParameterError
-from analytic.kinds import make_chain
 from analytic.series import Series
-from mjcf.builder import STROKE_MARGIN, default_stroke, new_model
+from mjcf.builder import new_model
 from mjcf.bundled import BUNDLED
 from mjcf.constraints import loop_residual, mobility
+from mjcf.kinds import make_chain
 from mjcf.loader import load_model
 from mjcf.measure import compare_geometry, measure_geometry
+from mjcf.strokes import STROKE_CLEARANCE, default_stroke
 
 RESIDUAL_TOL = 1e-10  # [m]
 GEOMETRY_TOL = 1e-9  # [m], [rad]
@@ -74,7 +75,7 @@ def test_random_model_is_exact(kind: str, seed: int, tmp_path: Path) -> None:
     data = mujoco.MjData(loaded.model)
     mujoco.mj_forward(loaded.model, data)
     assert loop_residual(data) <= RESIDUAL_TOL
-    assert mobility(loaded.model, data)[0] == 1
+    assert mobility(loaded.model, data) == 1
     measured = measure_geometry(loaded)
     assert compare_geometry(loaded.metadata, measured, tol=GEOMETRY_TOL) == []
     # The default stroke keeps its margin from every singularity.
@@ -83,7 +84,7 @@ def test_random_model_is_exact(kind: str, seed: int, tmp_path: Path) -> None:
     r_lo, r_hi = (
         chain.input_range(branch=branch) if isinstance(chain, Series) else chain.input_range()
     )
-    margin = STROKE_MARGIN * (r_hi - r_lo) * (1 - 1e-9)  # the stroke ends sit on the margin
+    margin = STROKE_CLEARANCE * (r_hi - r_lo) * (1 - 1e-9)  # the stroke ends sit on the margin
     for sing in chain.singularities(branch=branch):
         assert not lo - margin < sing.input < hi + margin
     # A few steps of the servo holding the initial pose stay clean.

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from test_recorder import no_temp_files, synthetic_trace, two_scenarios
 
+from mjcf.atomic import OutputError
 from sim_validate import plotter
-from sim_validate.atomic import OutputError
 from sim_validate.plotter import write_plot
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from analytic.errors import SimValidateError
-from sim_validate import recorder
-from sim_validate.atomic import (
+from mjcf.atomic import (
     OutputError,
     atomic_path,
     check_output_dir,
@@ -30,6 +29,7 @@ from sim_validate.atomic import (
     write_bytes,
     write_text,
 )
+from sim_validate import recorder
 from sim_validate.recorder import write_recording
 from sim_validate.trace import RateTrace, Trace
 

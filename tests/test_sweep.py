@@ -11,10 +11,11 @@ import sys
 
 import pytest
 
-from analytic.kinds import make_chain
-from analytic.series import branches
+from mjcf.kinds import KINDS, make_chain
+from mjcf.strokes import free_interval
 from sim_validate.cli import main
-from sim_validate.designs import RANGES, Design, SweepError, draw_designs, free_interval
+from sim_validate.designs import Design, draw_designs
+from sim_validate.errors import SweepError
 from sim_validate.scenario import Scenario
 from sim_validate.sweep import evaluate_design, evaluate_designs, run_sweep
 
@@ -23,7 +24,7 @@ from sim_validate.sweep import evaluate_design, evaluate_designs, run_sweep
 SHORT = Scenario()
 
 
-@pytest.mark.parametrize("kind", sorted(RANGES))
+@pytest.mark.parametrize("kind", sorted(KINDS))
 def test_draws_are_valid_and_reproducible(kind: str) -> None:
     a = list(draw_designs(kind, 40, seed=3))
     b = list(draw_designs(kind, 40, seed=3))
@@ -32,7 +33,7 @@ def test_draws_are_valid_and_reproducible(kind: str) -> None:
     assert [d.index for d in a] == list(range(40))
     for d in a:
         chain = make_chain(kind, d.parameter_dict())
-        assert d.branch in branches(chain)
+        assert d.branch in chain.branches()
         lo, hi = free_interval(chain, d.branch)  # off every singularity
         assert lo < d.stroke[0] < d.stroke[1] < hi
         assert d.stroke[0] < d.initial_input < d.stroke[1]
@@ -54,7 +55,7 @@ def test_design_is_pure_data() -> None:
     assert json.loads(json.dumps(d.to_json()))["kind"] == "cylinder-crank"
 
 
-@pytest.mark.parametrize("kind", sorted(RANGES))
+@pytest.mark.parametrize("kind", sorted(KINDS))
 def test_correct_designs_pass(kind: str) -> None:
     results = evaluate_designs(list(draw_designs(kind, 3, seed=2)), SHORT, nthread=2)
     assert [r.design.index for r in results] == [0, 1, 2]
@@ -93,7 +94,7 @@ def test_a_failing_design_is_counted_and_named() -> None:
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (("four-wheel", 3, 1), "known kinds: cylinder-crank, slider-crank"),
+        (("four-wheel", 3, 1), "known kinds: cylinder-crank, four-bar, slider-crank, excavator"),
         (("cylinder-crank", 0, 1), "positive"),
     ],
 )

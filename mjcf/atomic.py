@@ -1,4 +1,6 @@
-"""The one place outputs are written: a temporary file beside the target, then a rename.
+"""The one place files are written: a temporary file beside the target, then a rename.
+
+Models (`mjcf.builder`), summaries, recordings and plots (`sim_validate`) all go through it.
 
 A reader (a CI step, a viewer, a person) never sees half a file under the final name: the
 bytes go to a temporary file in the same directory (same file system, so the rename is
@@ -19,7 +21,7 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
-from analytic.errors import SimValidateError
+from mjcf.errors import OutputError
 
 __all__ = [
     "OutputError",
@@ -29,11 +31,6 @@ __all__ = [
     "write_bytes",
     "write_text",
 ]
-
-
-class OutputError(SimValidateError):
-    """An output that cannot be written: its directory is missing, not a directory, or not
-    writable. The message names the directory and the fix."""
 
 
 def temp_name_glob(path: str | os.PathLike[str]) -> str:

@@ -1,0 +1,231 @@
+"""One record per chain kind: everything the suite knows about a kind, in one place.
+
+A record names the kind's analytic chain and parameters (with units and which link each
+is), its default branch, how the builder lays out its model (`mjcf.topologies`) and names
+its input servo, how its parameters are measured back from a compiled model
+(`mjcf.measure`), the ranges its design sweeps draw from (`mjcf.design_ranges`), and the
+scenarios run on it beyond the stroke. Every caller (builder, loader, measurement, sweep,
+harness, CLI) reads the record; none branches on a kind's name. Adding a kind is one
+analytic module, its topology and measurer functions, and one record here (a test checks
+that every record is complete and every bundled model names a kind).
+
+The records import nothing of MuJoCo: topology and measurer are resolved on first call,
+so listing the kinds (the CLI's help) does not load the engine.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib import import_module
+from numbers import Real
+from typing import Any
+
+from analytic.chain import Chain
+from analytic.cylinder_crank import CylinderCrank
+from analytic.errors import ParameterError
+from analytic.four_bar import FourBar
+from analytic.series import Series
+from analytic.slider_crank import SliderCrank
+from mjcf import design_ranges
+from mjcf.design_ranges import ParameterRanges
+
+# The scenario that drives a cylinder crank through its dead centre (sim_validate.dead_centre).
+DEAD_CENTRE = "dead-centre"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter of a kind: its unit and which link (or angle) of the mechanism it is."""
+
+    unit: str  # "m" or "rad"
+    description: str
+
+
+@dataclass(frozen=True)
+class LazyFunction:
+    """`module:name`, imported on its first call (keeps MuJoCo out of the records)."""
+
+    module: str
+    name: str
+
+    def resolve(self) -> Callable[..., Any]:
+        function: Callable[..., Any] = getattr(import_module(self.module), self.name)
+        return function
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.resolve()(*args, **kwargs)
+
+
+@dataclass(frozen=True)
+class KindRecord:
+    """Everything about one chain kind (module docstring)."""
+
+    name: str  # in metadata, on the command line, in reports
+    description: str
+    parameters: Mapping[str, Parameter]  # in the order of the chain's parameters()
+    make: Callable[[Mapping[str, float]], Chain[Any]]  # parameters [SI] -> the chain
+    default_branch: Any  # +1 / -1, or a pair for chains in series
+    topology: LazyFunction  # mjcf.topologies: (Assembly, stroke) -> bodies, joints, loops
+    actuator: str  # name of the builder's servo on the input joint
+    measure: LazyFunction  # mjcf.measure: probe -> (parameters, input, origin, angle)
+    ranges: ParameterRanges  # what the design sweeps draw
+    scenarios: tuple[str, ...] = field(default=())  # scenarios beyond the stroke
+
+    @property
+    def units(self) -> dict[str, str]:
+        return {k: p.unit for k, p in self.parameters.items()}
+
+
+def _excavator(p: Mapping[str, float]) -> Chain[Any]:
+    return Series(
+        CylinderCrank(p["l1"], p["l2"], p["e"]),
+        FourBar(p["out.l1"], p["out.l2"], p["out.l3"], p["out.l4"]),
+        p["alpha"],
+        kind="excavator",
+    )
+
+
+def _m(description: str) -> Parameter:
+    return Parameter("m", description)
+
+
+KINDS: dict[str, KindRecord] = {
+    k.name: k
+    for k in (
+        KindRecord(
+            name=CylinderCrank.kind,
+            description="3R1P type II: crank l2 on ground l1 turned by a cylinder of offset e "
+            "(input: the throw s)",
+            parameters={
+                "l1": _m("ground link R-P: crank pivot R to cylinder pivot P"),
+                "l2": _m("crank R-Q: crank pivot to the rod-end pin Q"),
+                "e": _m("cylinder offset: signed distance of Q from the cylinder axis through P"),
+            },
+            make=lambda p: CylinderCrank(p["l1"], p["l2"], p["e"]),
+            default_branch=1,
+            topology=LazyFunction("mjcf.topologies", "cylinder_crank"),
+            actuator="cylinder",
+            measure=LazyFunction("mjcf.measure", "measure_cylinder_crank"),
+            ranges=design_ranges.CYLINDER_CRANK,
+            scenarios=(DEAD_CENTRE,),
+        ),
+        KindRecord(
+            name=FourBar.kind,
+            description="4R: ground l1, crank l2 (input theta2), coupler l3, rocker l4",
+            parameters={
+                "l1": _m("ground link O2-O4: crank pivot to rocker pivot"),
+                "l2": _m("crank O2-A (the input, angle theta2)"),
+                "l3": _m("coupler A-B"),
+                "l4": _m("rocker O4-B (the output, angle theta4)"),
+            },
+            make=lambda p: FourBar(p["l1"], p["l2"], p["l3"], p["l4"]),
+            default_branch=1,
+            topology=LazyFunction("mjcf.topologies", "four_bar"),
+            actuator="crank_motor",
+            measure=LazyFunction("mjcf.measure", "measure_four_bar"),
+            ranges=design_ranges.FOUR_BAR,
+        ),
+        KindRecord(
+            name=SliderCrank.kind,
+            description="3R1P type I: crank l2, rod l3, slider on y = e driven (input x)",
+            parameters={
+                "l2": _m("crank O-A"),
+                "l3": _m("connecting rod A-B"),
+                "e": _m("slider offset: the wrist pin B slides on the line y = e"),
+            },
+            make=lambda p: SliderCrank(p["l2"], p["l3"], p["e"]),
+            default_branch=1,
+            topology=LazyFunction("mjcf.topologies", "slider_crank"),
+            actuator="slider_drive",
+            measure=LazyFunction("mjcf.measure", "measure_slider_crank"),
+            ranges=design_ranges.SLIDER_CRANK,
+        ),
+        KindRecord(
+            name="excavator",
+            description="lecture 26's bucket: cylinder crank (input s) driving a four-bar "
+            "through the guide link; ground of the four-bar (the arm) at alpha; output "
+            "out.theta4",
+            parameters={
+                "l1": _m("bucket cylinder's ground R-P: guide-link pivot R to cylinder base P"),
+                "l2": _m("guide link R-Q: its pivot to the cylinder's rod-end pin Q"),
+                "e": _m("bucket cylinder offset: signed distance of Q from its axis"),
+                "out.l1": _m("arm R-O4: guide-link pivot to bucket pivot (the four-bar's ground)"),
+                "out.l2": _m("guide link as the four-bar's crank R-A (= l2: H-link pinned at Q)"),
+                "out.l3": _m("H-link A-B"),
+                "out.l4": _m("bucket O4-B: bucket pivot to the H-link pin"),
+                "alpha": Parameter("rad", "angle from the line R->P to the arm line R->O4"),
+            },
+            make=_excavator,
+            # -1: the crossed bucket four-bar of the bundled model (on +1 a bucket of those
+            # proportions barely turns)
+            default_branch=(1, -1),
+            topology=LazyFunction("mjcf.topologies", "excavator"),
+            actuator="bucket_cylinder",
+            measure=LazyFunction("mjcf.measure", "measure_excavator"),
+            ranges=design_ranges.EXCAVATOR,
+        ),
+    )
+}
+
+
+def kind_record(kind: str) -> KindRecord:
+    """The record of `kind`; ParameterError listing the known kinds for any other name."""
+    if kind not in KINDS:
+        shown = kind if len(kind) <= 40 else kind[:40] + "..."
+        raise ParameterError(f"unknown chain kind {shown!r}; known kinds: {', '.join(KINDS)}")
+    return KINDS[kind]
+
+
+def parameter_units(kind: str) -> dict[str, str]:
+    """Unit ("m" or "rad") of each parameter of `kind`, by name."""
+    return kind_record(kind).units
+
+
+def make_chain(kind: str, parameters: Mapping[str, object]) -> Chain[Any]:
+    """The chain of `kind` with `parameters` (SI units). ParameterError for an unknown kind
+    (listing the known ones), for missing, unexpected or non-numeric parameters (naming
+    the expected ones), and for parameters that describe no mechanism."""
+    record = kind_record(kind)
+    expected = list(record.parameters)
+    missing = [k for k in expected if k not in parameters]
+    unexpected = [k for k in parameters if k not in record.parameters]
+    if missing or unexpected:
+        parts = []
+        if missing:
+            parts.append(f"missing {', '.join(missing)}")
+        if unexpected:
+            parts.append(f"unexpected {', '.join(map(str, unexpected))}")
+        raise ParameterError(
+            f"parameters of {kind!r}: {'; '.join(parts)}; expected exactly {', '.join(expected)}"
+        )
+    bad = [
+        f"{k}={v!r}"
+        for k, v in parameters.items()
+        if isinstance(v, bool) or not isinstance(v, Real)
+    ]
+    if bad:
+        raise ParameterError(
+            f"parameters of {kind!r} must be numbers; got {', '.join(bad)} "
+            f"(expected {', '.join(f'{k} [{u}]' for k, u in record.units.items())})"
+        )
+    return _build(kind, tuple((k, float(parameters[k])) for k in expected))  # type: ignore[arg-type]
+
+
+@functools.lru_cache(maxsize=256)
+def _build(kind: str, parameters: tuple[tuple[str, float], ...]) -> Chain[Any]:
+    # Chains are immutable, so one instance can serve every caller asking for the same
+    # parameters: the builder, the loader and the harness each ask, and a series chain
+    # finds its assembly range numerically on construction (~15 ms per branch).
+    return KINDS[kind].make(dict(parameters))
+
+
+def record_of(chain: Chain[Any]) -> KindRecord:
+    """The record of the kind `chain` is (its `kind` name); ParameterError for a chain no
+    record describes (a series built by hand, say)."""
+    if chain.kind not in KINDS:
+        raise ParameterError(
+            f"no registered kind describes {chain!r}; known kinds: {', '.join(KINDS)}"
+        )
+    return KINDS[chain.kind]

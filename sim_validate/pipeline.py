@@ -1,0 +1,93 @@
+"""The pipeline core: prepared models and a scenario in, verdicts out.
+
+`judge` is the one function from models to verdicts: `validate_model` (a file), the sweep
+(designs built in memory) and the bench (timing it) all call it. Per subject: the geometry
+and kinematics verdicts at analytic poses; the stroke scenario simulated at dt and at dt / 2
+(the subjects of one call rolled out together, one `simulate_batch` per timestep and model
+size, in `nthread` threads) and judged by the dynamics verdict; then the extra scenarios
+its kind's record names (the dead-centre run of a cylinder crank).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from mjcf.kinds import DEAD_CENTRE
+from sim_validate.dead_centre import dead_centre_run
+from sim_validate.dynamics import ScenarioRun, dynamics_verdict, judge_run, stroke_controls
+from sim_validate.geometry import geometry_verdict
+from sim_validate.kinematics import kinematics_verdict
+from sim_validate.scenario import Scenario
+from sim_validate.simulate import simulate_batch
+from sim_validate.subject import Subject
+from sim_validate.trace import Trace
+from sim_validate.verdict import Verdict
+
+# The scenarios a kind's record may name (mjcf.kinds.KindRecord.scenarios), by name.
+EXTRA_SCENARIOS: dict[str, Callable[[Subject, Scenario], tuple[Verdict, Trace]]] = {
+    DEAD_CENTRE: dead_centre_run,
+}
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """Everything the verdicts of one subject produced."""
+
+    verdicts: dict[str, Verdict]  # in order: geometry, kinematics, dynamics, extra scenarios
+    traces: tuple[Trace, ...]  # the stroke scenario's, then each extra scenario's
+    steps: int  # simulated steps, all scenarios and timesteps
+
+
+def judge(
+    subjects: Sequence[Subject],
+    scenario: Scenario,
+    *,
+    nthread: int = 1,
+    extra_scenarios: bool = True,
+) -> list[Judgement]:
+    """Every verdict on each subject (module docstring), in the order given. A subject that
+    cannot be judged raises its SimValidateError (callers judging many subjects retry them
+    one by one to name it)."""
+    verdicts: list[dict[str, Verdict]] = []
+    for s in subjects:
+        verdicts.append(
+            {
+                "geometry": geometry_verdict(s),
+                "kinematics": kinematics_verdict(s.model, s.meta, s.chain),
+            }
+        )
+    runs = _stroke_runs(subjects, scenario, nthread)
+    half = _stroke_runs(subjects, scenario.halved(), nthread)
+    out = []
+    for s, v, run, run_half in zip(subjects, verdicts, runs, half, strict=True):
+        v["dynamics"] = dynamics_verdict(run, run_half)
+        traces = [run.trace]
+        steps = len(run.trajectory.time) + len(run_half.trajectory.time) - 2
+        if extra_scenarios:
+            for name in s.record.scenarios:
+                v[name], trace = EXTRA_SCENARIOS[name](s, scenario)
+                traces.append(trace)
+                steps += len(trace.time)
+        out.append(Judgement(v, tuple(traces), steps))
+    return out
+
+
+def _stroke_runs(
+    subjects: Sequence[Subject], scenario: Scenario, nthread: int
+) -> list[ScenarioRun]:
+    """The stroke scenario simulated for every subject: one batch per model size (a batch
+    shares MjData across its models), results in the subjects' order."""
+    prepared = [stroke_controls(s, scenario) for s in subjects]
+    batches: dict[tuple[int, ...], list[int]] = {}
+    for i, (model, _) in enumerate(prepared):
+        sizes = (model.nq, model.nv, model.nu, model.na, model.nsensordata)
+        batches.setdefault(sizes, []).append(i)
+    runs: list[ScenarioRun | None] = [None] * len(subjects)
+    for members in batches.values():
+        models = [prepared[i][0] for i in members]
+        trajectories = simulate_batch(models, [prepared[i][1] for i in members], nthread=nthread)
+        for i, traj in zip(members, trajectories, strict=True):
+            runs[i] = judge_run(subjects[i], prepared[i][0], scenario, traj)
+        del trajectories
+    return [r for r in runs if r is not None]
