@@ -126,7 +126,7 @@ class BenchResult:
         return {
             "model": self.model,
             "scenario": self.scenario.to_json(),
-            "nstep": self.scenario.nstep,
+            "nstep": self.timing("rollout").per,
             "timings": {
                 t.name: t.to_json(ref if t.name.startswith(("harness", "mj_step")) else None)
                 for t in self.timings
@@ -198,8 +198,9 @@ def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -
     drawn = prepare(spec, name=name, where=f"<bundled {name}>", scenario=scenario)
     # The trajectories the harness simulates (the stroke at dt and dt / 2), on the model as
     # loaded (no sensors): the engine's share of the harness's work.
-    runs = [stroke_controls(sensed, sc) for sc in (scenario, scenario.halved())]
-    raw = [(_without_sensors(spec, m), c) for m, c in runs]
+    resolved = scenario.at(float(sensed.model.opt.timestep))
+    runs = [stroke_controls(sensed, sc) for sc in (resolved, resolved.halved())]
+    raw = [(_without_sensors(spec, m), c) for m, c, _ in runs]
     nstep = sum(len(c) for _, c in raw)
     states = [(m, mujoco.MjData(m), initial_state(m), c) for m, c in raw]
 
@@ -282,7 +283,7 @@ def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -
     timed = log[1:]  # the first call was the warm-up
     return BenchResult(
         name,
-        scenario,
+        resolved,
         timings,
         timed[0][0] if timed else 0,
         tuple(s for _, s in timed) or (0.0,),

@@ -76,7 +76,8 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
         type=float,
         default=DEFAULT.timestep,
         metavar="S",
-        help=f"timestep [s]; the dynamics verdict repeats at dt/2 (default: {DEFAULT.timestep:g})",
+        help="timestep [s]; the dynamics verdict repeats at dt/2 (default: the model's own "
+        "<option timestep>)",
     )
     p.add_argument(
         "--target",
@@ -112,7 +113,11 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
     sweep.add_argument("--seed", type=int, required=True, help="seed of the design draws")
     sweep.add_argument("--json", action="store_true", help="print the summary as JSON")
     sweep.add_argument(
-        "--dt", type=float, default=DEFAULT.timestep, metavar="S", help="timestep [s]"
+        "--dt",
+        type=float,
+        default=DEFAULT.timestep,
+        metavar="S",
+        help="timestep [s] (default: the model's own, the builder's 1 ms)",
     )
     sweep.add_argument(
         "--duration", type=float, default=DEFAULT.duration, metavar="S", help="simulated time [s]"

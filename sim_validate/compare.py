@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from analytic.chain import Chain
+from analytic.chain import Chain, wrap_angle
 from mjcf.metadata import JointMap, ModelMetadata
 from sim_validate.singular import singular_mask, wrap_input
 from sim_validate.trace import BoolArray, FloatArray, RateTrace
@@ -72,6 +72,22 @@ class Comparison:
     settling: BoolArray  # (n,) samples of the start-up transient (before SETTLE_TIME)
     outside: BoolArray  # (n,) samples where the input left the chain's assembly range
     error: float  # max over outputs of max |sim - pred| / max |sim| over judged samples
+    # (n,) largest distance [rad] of a mapped hinge from its analytic angle at the simulated
+    # input (the declared branch): ~0 on the chain, O(1) once the mechanism changed branch
+    # (0 where the input is outside the range).
+    pose_deviation: FloatArray
+
+    @property
+    def judged(self) -> BoolArray:
+        """Samples the error is taken over."""
+        return np.asarray(~(self.excluded | self.outside | self.settling), dtype=bool)
+
+    def per_output(self) -> dict[str, float]:
+        """The error of each compared output over the judged samples."""
+        judged = self.judged
+        return {
+            r.coordinate: float(np.max(np.abs(r.error[judged]), initial=0.0)) for r in self.rates
+        }
 
 
 def joint_columns(model: mujoco.MjModel, joint: str) -> tuple[int, int]:
@@ -129,4 +145,27 @@ def compare(
             else "m/s"
         )
         rates.append(RateTrace(jmap.coordinate, name, unit, simulated, predicted, err))
-    return Comparison(x, xdot, tuple(rates), excluded, settling, outside, error)
+    deviation = _pose_deviation(model, meta, chain, paired, x_eval, ~outside)
+    return Comparison(x, xdot, tuple(rates), excluded, settling, outside, error, deviation)
+
+
+def _pose_deviation(
+    model: mujoco.MjModel,
+    meta: ModelMetadata,
+    chain: Chain[object],
+    paired: Paired,
+    x: FloatArray,
+    inside: BoolArray,
+) -> FloatArray:
+    """Per sample, the largest |wrapped| difference [rad] between a mapped hinge's simulated
+    angle and its analytic angle on the declared branch at the simulated input."""
+    pose = chain.pose(x, branch=meta.branch)
+    worst = np.zeros(len(x))
+    for j in meta.joints:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.joint)
+        if model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
+        analytic = pose[j.coordinate] - (pose[j.relative_to] if j.relative_to else 0.0)
+        simulated = paired.qpos[:, int(model.jnt_qposadr[jid])] + j.offset
+        worst = np.maximum(worst, np.abs(wrap_angle(simulated - analytic)))
+    return np.where(inside, worst, 0.0)

@@ -13,6 +13,7 @@ with ds/d theta2 * theta2_dot throughout.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import cast
 
 import mujoco
@@ -22,8 +23,9 @@ from analytic.cylinder_crank import CylinderCrank
 from mjcf.constraints import effective_inertia
 from mjcf.metadata import ModelMetadata
 from sim_validate import drawing
-from sim_validate.compare import joint_columns, pair, pairing_rule
+from sim_validate.compare import SETTLE_TIME, joint_columns, pair, pairing_rule
 from sim_validate.instrument import instrument
+from sim_validate.plan import rate_bound
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import configured, simulate_batch
 from sim_validate.subject import Subject
@@ -39,6 +41,13 @@ CRANK_SERVO_DAMPING = 0.7
 # Relative error of s_dot against ds/d theta2 * theta2_dot (normalised by the peak |s_dot|):
 # the same floor and faults as the dynamics verdict (bundled cylinder crank: see README).
 DEAD_CENTRE_RATE_TOL = 1e-4
+
+# Multiple of the stroke's rate bound (sim_validate.plan) the crank may reach at its peak.
+# The crank-driven run tolerates more than the stroke: measured on the bundled cylinder crank
+# at dt = 1 ms, peak crank rate 2.7 / 5.5 / 11 / 22 rad/s gave rate errors 1.5e-6 / 2.9e-6 /
+# 1.2e-5 / 4.7e-5 and the throw's peak 22 rad/s short of the dead-centre throw by 2.8e-5 m
+# (> EXTREMUM_TOL): 2x the bound (5.2 rad/s at 1 ms) keeps both a decade inside.
+RATE_BOUND_USE = 2.0
 
 # The reversal of s_dot must fall within this many timesteps of the crank crossing pi;
 # measured on the bundled cylinder crank: 1.2e-7 s apart (1e-4 dt) at dt = 1 ms.
@@ -56,10 +65,18 @@ MOVING_FRACTION = 0.1
 
 def crank_profile(theta0: float, theta1: float, scenario: Scenario) -> FloatArray:
     """Monotone smooth ramp theta0 -> theta1 with zero velocity at both ends, shape (nstep,):
-    theta(t) = theta0 + (theta1 - theta0) (tau - sin(2 pi tau) / (2 pi)), tau = t / duration."""
-    tau = (np.arange(scenario.nstep) + 0.5) * scenario.timestep / scenario.duration
+    theta(t) = theta0 + (theta1 - theta0) (tau - sin(2 pi tau) / (2 pi)), tau = t / duration.
+    Its peak rate, at half time, is 2 |theta1 - theta0| / duration."""
+    tau = (np.arange(scenario.nstep) + 0.5) * scenario.dt / scenario.duration
     ramp = theta0 + (theta1 - theta0) * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
     return np.asarray(ramp, dtype=np.float64)
+
+
+def crank_scenario(scenario: Scenario, model: mujoco.MjModel, travel: float) -> Scenario:
+    """`scenario`, lengthened where its duration would drive the crank faster than the
+    integrator resolves (`plan.rate_bound`): the crank's peak rate is 2 travel / duration."""
+    needed = 2 * abs(travel) / (RATE_BOUND_USE * rate_bound(model))
+    return scenario if needed <= scenario.duration else replace(scenario, duration=needed)
 
 
 def crank_driven(spec: mujoco.MjSpec, meta: ModelMetadata, crank_joint: str) -> mujoco.MjSpec:
@@ -78,16 +95,21 @@ def crank_driven(spec: mujoco.MjSpec, meta: ModelMetadata, crank_joint: str) -> 
     return spec
 
 
-def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trace]:
-    """Drive the crank through theta2 = branch * pi and judge the reversal of s_dot."""
+def dead_centre_run(
+    subject: Subject, scenario: Scenario, upstream: str | None = None
+) -> tuple[Verdict, Trace]:
+    """Drive the crank through theta2 = branch * pi and judge the reversal of s_dot.
+    `scenario` is resolved (its timestep set); `upstream`: the cause of an earlier failed
+    verdict, which a failure here then shares."""
     meta, name = subject.meta, subject.name
     chain = cast(CylinderCrank, subject.chain)  # the scenario of the cylinder crank's record
     crank = meta.joint_for(chain.output_name)
     slide = meta.joint(meta.input_joint)
     instrumented = instrument(crank_driven(subject.spec.copy(), meta, crank.joint))
-    model = configured(instrumented.model, timestep=scenario.timestep, gravity=scenario.gravity)
+    model = configured(instrumented.model, timestep=scenario.dt, gravity=scenario.gravity)
     theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
     dead = meta.branch * math.pi
+    scenario = crank_scenario(scenario, model, 2 * (dead - theta0))
     reference = crank_profile(theta0, 2 * dead - theta0, scenario)
     aid = model.nu - 1  # the servo just added
     ctrl = np.zeros((scenario.nstep, model.nu))
@@ -101,11 +123,12 @@ def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trac
     s = paired.qpos[:, qs] + slide.offset
     sdot = paired.qvel[:, ds]
     predicted = chain.throw_rate(theta2) * theta2dot
-    peak = float(np.max(np.abs(sdot)))
-    err = (sdot - predicted) / peak
-    error = float(np.max(np.abs(err)))
-    dt = scenario.timestep
     t = paired.time
+    judged = t >= SETTLE_TIME  # the start-up transient, as in every scenario
+    peak = float(np.max(np.abs(sdot[judged]), initial=0.0))
+    err = (sdot - predicted) / (peak if peak > 0 else 1.0)
+    error = float(np.max(np.abs(err[judged]), initial=0.0))
+    dt = scenario.dt
 
     t_cross = _crossing_time(t, theta2 - dead)
     moving = _main_run(np.abs(theta2dot) >= MOVING_FRACTION * np.max(np.abs(theta2dot)))
@@ -114,12 +137,19 @@ def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trac
     t_rev = _crossing_time(t[moving], sdot[moving])
     s_dead = float(chain.throw(dead))
     findings: list[str] = []
+    crossed = math.isfinite(t_cross)
     if reversals != 1:
         findings.append(
             f"s_dot changed sign {reversals} times while the crank moved; expected "
             "exactly once, at the dead centre"
         )
-    if not math.isfinite(t_cross) or abs(t_rev - t_cross) > REVERSAL_TOL_STEPS * dt:
+    if not crossed:
+        findings.append(
+            f"the crank never crossed theta2 = {dead:+.4f} rad (it reached "
+            f"{float(np.max(np.abs(theta2))):.4f} rad): nothing was judged at the dead centre; "
+            "check the crank joint's range"
+        )
+    elif abs(t_rev - t_cross) > REVERSAL_TOL_STEPS * dt:
         findings.append(
             f"s_dot reversed at t = {t_rev:.6g} s but the crank crossed theta2 = "
             f"{dead:+.4f} rad at t = {t_cross:.6g} s (tolerance "
@@ -136,6 +166,13 @@ def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trac
             f"s_dot disagrees with ds/dtheta2 * theta2_dot by {error:.3g} of its "
             f"peak (tolerance {DEAD_CENTRE_RATE_TOL:g})"
         )
+    cause = None if not findings else ("coverage" if not crossed else upstream or "integration")
+    if cause == "integration":
+        findings.append(
+            "the closures and the analytic chain agreed on the stroke; the crank passing the "
+            f"dead centre at {float(np.max(np.abs(theta2dot))):.3g} rad/s is what the "
+            "integrator does not resolve: reduce the timestep"
+        )
     verdict = Verdict(
         "dead-centre",
         not findings,
@@ -151,7 +188,10 @@ def dead_centre_run(subject: Subject, scenario: Scenario) -> tuple[Verdict, Trac
             "s_dead_centre": s_dead,
             "extremum_error_m": extremum,
             "timestep": dt,
+            "duration": scenario.duration,
         },
+        cause,
+        {"judged_samples": int(judged.sum()), "crossed": crossed},
     )
     positions = instrumented.positions(traj.sensordata)  # row k sensed at state k
     frame_time, points = drawing.frames(instrumented, traj.time[:-1], positions)

@@ -1,62 +1,74 @@
-"""The dynamics verdict: do the simulated rates agree with J * xdot, and does the
-disagreement shrink with the step?
+"""The dynamics verdict: does MuJoCo move the model the way J says, over the planned stroke?
 
-The scenario runs at dt and again at dt / 2. The observed order of convergence
-p = log2(error(dt) / error(dt/2)) separates the two causes of a disagreement: an error
-that shrinks with the step is integration error; one that does not (p ~ 0) is a model
-fault, typically constraint compliance (an equality too soft for the mechanism's weight).
+The planned drive (`sim_validate.plan`) runs at dt and again at dt / 2. The verdict fails,
+with its cause (`sim_validate.diagnose.CAUSES`), when the run diverged (divergence), left
+the declared branch (branch-change), did not sweep the planned stroke or judged too few
+samples (coverage), or when the simulated output rates disagree with J(x) * xdot by more
+than DYNAMICS_TOL: then the cause is measured, not guessed: the share of the error the
+soft closure explains (compliance), else the error is integration error, which the order
+of convergence p = log2(error(dt) / error(dt/2)) confirms.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from mjcf.metadata import ModelMetadata
+from analytic.chain import wrap_angle
 from sim_validate import drawing
 from sim_validate.compare import Comparison, Paired, compare, pair, pairing_rule
-from sim_validate.scenario import Scenario, input_reference, resolve_target
+from sim_validate.diagnose import (
+    COMPLIANCE_SHARE,
+    STIFF_CLOSURE,
+    compliance_share,
+    refsafe_clamp,
+)
+from sim_validate.drive import controls, ctrl_shortfall, joint_shortfall
+from sim_validate.plan import Plan, plan_drive
+from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
 from sim_validate.subject import Subject
 from sim_validate.trace import FloatArray, Trace
-from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
+from sim_validate.verdict import DYNAMICS_TOL, Verdict
+
+# Coverage: the judged samples must span this fraction of the planned motion's input span
+# (a correct model under the planned drive sweeps 0.99-1.0 of it; a servo saturated by a
+# gear of 2 swept 0.04 of the bundled excavator's), and at least this many samples must be
+# judged (a 2 s run at 1 ms has ~1,980; --duration 0.5 ~480).
+MIN_COVERAGE = 0.9
+MIN_JUDGED_SAMPLES = 200
+
+# A mapped hinge this far [rad] from its analytic angle at the simulated input has left the
+# declared branch: on the chain the deviation is the closure's sag, <= 1e-5 rad on the
+# bundled models; across a branch change it is O(1).
+BRANCH_TOL = 0.05
 
 
 @dataclass(frozen=True)
 class ScenarioRun:
     """One simulated scenario, compared."""
 
-    scenario: Scenario
+    scenario: Scenario  # resolved: its timestep is the run's
     trajectory: Trajectory
     comparison: Comparison | None  # None when the run diverged before any judged sample
     trace: Trace
+    plan: Plan
+    paired: Paired
+    model: mujoco.MjModel  # as simulated (the scenario's timestep and gravity)
 
 
-def control_sequence(
-    model: mujoco.MjModel, meta: ModelMetadata, reference: FloatArray
-) -> FloatArray:
-    """Controls (nstep, nu): the position servo `meta.actuator` follows the input reference
-    (converted to its joint's qpos and its gear); every other actuator gets zero."""
-    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, meta.actuator)
-    jid = int(model.actuator_trnid[aid, 0])
-    joint = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, jid)
-    offset = meta.joint(joint).offset if joint is not None else 0.0
-    ctrl = np.zeros((len(reference), model.nu))
-    ctrl[:, aid] = model.actuator_gear[aid, 0] * (reference - offset)
-    return ctrl
-
-
-def stroke_controls(subject: Subject, scenario: Scenario) -> tuple[mujoco.MjModel, FloatArray]:
-    """The subject's model configured for `scenario` and the controls that drive its input
-    out to the scenario's target and back."""
-    meta = subject.meta
-    target = resolve_target(scenario, meta.initial_input, meta.stroke, subject.chain.input_unit)
-    model = configured(subject.model, timestep=scenario.timestep, gravity=scenario.gravity)
-    reference = input_reference(scenario, meta.initial_input, target)
-    return model, control_sequence(model, meta, reference)
+def stroke_controls(
+    subject: Subject, scenario: Scenario
+) -> tuple[mujoco.MjModel, FloatArray, Plan]:
+    """The subject's model configured for `scenario` (resolved), its planned drive and the
+    controls that follow it."""
+    model = configured(subject.model, timestep=scenario.dt, gravity=scenario.gravity)
+    plan = plan_drive(model, subject.meta, subject.chain, scenario)
+    return model, controls(model, subject.meta, subject.drive, plan), plan
 
 
 def judge_run(
@@ -64,6 +76,7 @@ def judge_run(
     model: mujoco.MjModel,
     scenario: Scenario,
     traj: Trajectory,
+    plan: Plan,
     *,
     scenario_name: str = "stroke",
 ) -> ScenarioRun:
@@ -72,20 +85,12 @@ def judge_run(
     paired = pair(traj.time[:stop], traj.qpos[:stop], traj.qvel[:stop], pairing_rule(model))
     comparison = compare(model, subject.meta, subject.chain, paired) if len(paired.time) else None
     positions = subject.instrumented.positions(traj.sensordata[: max(stop - 1, 0)])
-    trace = _trace(
-        subject,
-        scenario_name=scenario_name,
-        comparison=comparison,
-        paired=paired,
-        state_time=traj.time,
-        positions=positions,
-    )
-    return ScenarioRun(scenario, traj, comparison, trace)
+    trace = _trace(subject, scenario_name, comparison, paired, traj.time, positions)
+    return ScenarioRun(scenario, traj, comparison, trace, plan, paired, model)
 
 
 def _trace(
     subject: Subject,
-    *,
     scenario_name: str,
     comparison: Comparison | None,
     paired: Paired,
@@ -120,71 +125,188 @@ def order_of_convergence(error_dt: float, error_half: float) -> float:
     return math.log2(error_dt / error_half)
 
 
-def dynamics_verdict(run: ScenarioRun, half: ScenarioRun) -> Verdict:
-    """Pass when the error at dt is within DYNAMICS_TOL; the order says whose fault a
-    failure is. A diverged run fails, saying at what time and step."""
+def coverage_of(run: ScenarioRun, stroke: tuple[float, float]) -> dict[str, Any]:
+    """How much the run judged: samples, and the share of the planned span and of the
+    declared stroke the simulated input swept over them."""
+    c = run.comparison
+    judged = c.judged if c is not None else np.zeros(0, dtype=bool)
+    swept = float(np.ptp(c.x[judged])) if c is not None and judged.any() else 0.0
+    planned = run.plan.span[1] - run.plan.span[0]
+    return {
+        "judged_samples": int(judged.sum()),
+        "planned_fraction": swept / planned if planned > 0 else 0.0,
+        "stroke_fraction": swept / (stroke[1] - stroke[0]),
+    }
+
+
+def tracking_of(subject: Subject, run: ScenarioRun) -> dict[str, float]:
+    """How closely the primary output followed the planned motion (settled samples): the
+    largest difference [output unit] and that over the planned output's excursion."""
+    chain, meta = subject.chain, subject.meta
+    out = meta.joint_for(chain.output_name)
+    qadr = int(
+        run.model.jnt_qposadr[mujoco.mj_name2id(run.model, mujoco.mjtObj.mjOBJ_JOINT, out.joint)]
+    )
+    n = len(run.paired.time)
+    simulated = run.paired.qpos[:, qadr] + out.offset
+    diff = simulated - run.plan.output[:n]
+    if chain.output_unit == "rad":
+        diff = wrap_angle(diff)
+    settled = run.comparison.judged if run.comparison is not None else np.ones(n, dtype=bool)
+    worst = float(np.max(np.abs(diff[settled]), initial=0.0))
+    excursion = float(np.ptp(run.plan.output))
+    return {"max_output_error": worst, "relative": worst / excursion if excursion > 0 else 0.0}
+
+
+def dynamics_verdict(
+    subject: Subject, run: ScenarioRun, half: ScenarioRun, *, upstream: str | None = None
+) -> Verdict:
+    """The verdict on the two runs (module docstring). `upstream`: the cause of a failed
+    geometry or kinematics verdict, which then explains a rate disagreement too."""
     for r in (run, half):
         if r.trajectory.diverged_at is not None:
-            k = r.trajectory.diverged_at
-            t = k * r.scenario.timestep
-            return Verdict(
-                "dynamics",
-                False,
-                math.inf,
-                DYNAMICS_TOL,
-                "relative",
-                (
-                    f"the simulation diverged at t = {t:.4g} s (step {k}, dt = "
-                    f"{r.scenario.timestep:g} s): NaN, a bad acceleration reset or |qvel| > "
-                    f"{DIVERGED_QVEL:g}; "
-                    "stiffen or damp the servo less, or reduce the timestep",
-                ),
-                {"diverged_at_step": k, "diverged_at_time": t, "order": None},
-            )
+            return _diverged(r)
     assert run.comparison is not None and half.comparison is not None
-    err, err_half = run.comparison.error, half.comparison.error
+    c = run.comparison
+    err, err_half = c.error, half.comparison.error
     order = order_of_convergence(err, err_half)
-    findings: list[str] = []
-    outside = int(run.comparison.outside.sum())
-    if outside:
-        k = int(np.flatnonzero(run.comparison.outside)[0])
-        findings.append(
-            f"the input left the range over which the chain assembles at t = "
-            f"{run.trace.time[k]:.4g} s ({outside} samples): the model does not move like "
-            "the declared chain"
-        )
-    passed = err <= DYNAMICS_TOL and not outside
-    if err > DYNAMICS_TOL:
-        worst = max(run.comparison.rates, key=lambda r: float(np.max(np.abs(r.error))))
-        cause = (
-            "the error does not shrink with the step (order "
-            f"{order:.2f} < {MIN_CONVERGENCE_ORDER}): a model fault, not integration; "
-            "typically constraint compliance: stiffen the loop equalities' solref/solimp "
-            '(e.g. solref="0.002 0.5" solimp="0.9999 0.9999 0.001 0.5 2")'
-            if order < MIN_CONVERGENCE_ORDER
-            else f"the error shrinks with the step (order {order:.2f}): integration error; "
-            "reduce the timestep"
-        )
-        findings.append(
-            f"simulated {worst.coordinate} rate (joint '{worst.joint}') disagrees with J * "
-            f"xdot by {err:.3g} of its peak (tolerance {DYNAMICS_TOL:g}); {cause}"
-        )
+    coverage = coverage_of(run, subject.meta.stroke)
+    details: dict[str, Any] = {
+        "order": order,
+        "error_half_dt": err_half,
+        "timestep": run.scenario.dt,
+        "excluded_singular_samples": int(c.excluded.sum()),
+        "excluded_settling_samples": int(c.settling.sum()),
+        "per_output": c.per_output(),
+        "max_loop_residual": float(np.max(run.trace.residual, initial=0.0)),
+        "tracking": tracking_of(subject, run),
+        "plan": run.plan.to_json(),
+        "drive": subject.drive.to_json(),
+    }
+    findings, cause = _failure(subject, run, coverage, order, upstream)
+    if cause == "compliance-or-integration":
+        share = compliance_share(run.model, subject.meta, subject.chain, run.paired, c)
+        details["compliance_share"] = share
+        findings, cause = _rate_failure(subject, run, order, share)
     return Verdict(
         "dynamics",
-        passed,
+        cause is None,
         err,
         DYNAMICS_TOL,
         "relative",
         tuple(findings),
-        {
-            "order": order,
-            "error_half_dt": err_half,
-            "timestep": run.scenario.timestep,
-            "excluded_singular_samples": int(run.comparison.excluded.sum()),
-            "excluded_settling_samples": int(run.comparison.settling.sum()),
-            "per_output": {
-                r.coordinate: float(np.max(np.abs(r.error))) for r in run.comparison.rates
-            },
-            "max_loop_residual": float(np.max(run.trace.residual, initial=0.0)),
-        },
+        details,
+        cause,
+        coverage,
     )
+
+
+def _diverged(r: ScenarioRun) -> Verdict:
+    k = r.trajectory.diverged_at or 0
+    t = k * r.scenario.dt
+    return Verdict(
+        "dynamics",
+        False,
+        math.inf,
+        DYNAMICS_TOL,
+        "relative",
+        (
+            f"the simulation diverged at t = {t:.4g} s (step {k}, dt = {r.scenario.dt:g} s): "
+            f"NaN, a bad acceleration reset or |qvel| > {DIVERGED_QVEL:g}; reduce the "
+            "timestep, or stiffen the loop closures less (their solref time constant must "
+            "stay above ~2 dt)",
+        ),
+        {"diverged_at_step": k, "diverged_at_time": t, "order": None},
+        "divergence",
+        {"judged_samples": 0, "planned_fraction": 0.0, "stroke_fraction": 0.0},
+    )
+
+
+def _failure(
+    subject: Subject,
+    run: ScenarioRun,
+    coverage: dict[str, Any],
+    order: float,
+    upstream: str | None,
+) -> tuple[list[str], str | None]:
+    """(findings, cause) of everything but the rate error's own cause, which is marked
+    "compliance-or-integration" for `_rate_failure` to measure."""
+    c = run.comparison
+    assert c is not None
+    t = run.trace.time
+    left = np.flatnonzero(c.outside | (c.pose_deviation > BRANCH_TOL))
+    if left.size:
+        k = int(left[0])
+        what = (
+            "left the range over which the chain assembles"
+            if c.outside[k]
+            else (
+                f"left the declared branch (a hinge {c.pose_deviation[k]:.3g} rad from its "
+                "analytic angle)"
+            )
+        )
+        return [
+            f"the mechanism {what} at t = {t[k]:.4g} s ({left.size} samples), at input "
+            f"{c.x[k]:.6g} {subject.chain.input_unit}: it passed a singular configuration "
+            "(keep the stroke clear of the dead centres, or stiffen the servo)"
+        ], upstream or "branch-change"
+    shortfalls = [
+        s
+        for s in (
+            ctrl_shortfall(run.model, subject.meta, subject.drive, run.plan),
+            joint_shortfall(run.model, subject.meta, run.plan),
+        )
+        if s
+    ]
+    if (
+        coverage["planned_fraction"] < MIN_COVERAGE
+        or coverage["judged_samples"] < MIN_JUDGED_SAMPLES
+    ):
+        shortfalls.append(
+            f"the input swept {coverage['planned_fraction']:.0%} of the planned motion "
+            f"({coverage['stroke_fraction']:.0%} of the declared stroke) over "
+            f"{coverage['judged_samples']} judged samples; at least {MIN_COVERAGE:.0%} over "
+            f"{MIN_JUDGED_SAMPLES} are needed for a verdict: check the actuator's gear, "
+            "ctrlrange and gains and the input joint's range"
+        )
+    if shortfalls:
+        return shortfalls, "coverage"
+    if c.error > DYNAMICS_TOL:
+        if upstream is not None:
+            return [
+                f"the simulated rates disagree with J * xdot by {c.error:.3g} of their peak: "
+                f"the model is not the declared chain (the {upstream} verdict failed; fix that "
+                "first)"
+            ], upstream
+        return [], "compliance-or-integration"
+    return [], None
+
+
+def _rate_failure(
+    subject: Subject, run: ScenarioRun, order: float, share: float
+) -> tuple[list[str], str]:
+    c = run.comparison
+    assert c is not None
+    worst = max(c.rates, key=lambda r: float(np.max(np.abs(r.error[c.judged]), initial=0.0)))
+    head = (
+        f"simulated {worst.coordinate} rate (joint '{worst.joint}') disagrees with J * xdot "
+        f"by {c.error:.3g} of its peak (tolerance {DYNAMICS_TOL:g})"
+    )
+    clamp = refsafe_clamp(run.model, run.scenario.dt)
+    if share >= COMPLIANCE_SHARE and not clamp:
+        return [
+            f"{head}; the loop closures' own violation explains {share:.0%} of it (order "
+            f"{order:.2f} over dt/2): constraint compliance, the equalities are too soft for "
+            f"the mechanism; stiffen them, e.g. {STIFF_CLOSURE} (tuned for dt <= 1 ms: scale "
+            "solref's k by 1/dt^2 and b by 1/dt)"
+        ], "compliance"
+    why = clamp or (
+        f"the peak hinge rate {run.plan.peak_rate:.3g} rad/s exceeds what dt = "
+        f"{run.scenario.dt:g} s resolves ({run.plan.rate_bound:.3g} rad/s): lengthen "
+        "--duration or reduce the timestep"
+        if not run.plan.within_bound
+        else f"reduce the timestep (the error shrinks with it: order {order:.2f})"
+    )
+    return [
+        f"{head}; the closures explain only {share:.0%} of it: integration error; {why}"
+    ], "integration"

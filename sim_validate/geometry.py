@@ -20,8 +20,9 @@ from sim_validate.subject import Subject
 from sim_validate.verdict import GEOMETRY_TOL, Verdict
 
 
-def closure_residuals(subject: Subject) -> float:
-    """Largest distance [m] between the two sites of any connect, over analytic poses."""
+def closure_residuals(subject: Subject) -> tuple[float, int]:
+    """Largest distance [m] between the two sites of any connect over analytic poses, and
+    the number of poses."""
     instrumented, meta, chain = subject.instrumented, subject.meta, subject.chain
     model = instrumented.model
     data = mujoco.MjData(model)
@@ -39,7 +40,7 @@ def closure_residuals(subject: Subject) -> float:
         mujoco.mj_kinematics(model, data)
         for a, b in pairs:
             worst = max(worst, float(np.linalg.norm(data.site_xpos[a] - data.site_xpos[b])))
-    return worst
+    return worst, len(qpos)
 
 
 def _finding(m: Mismatch) -> str:
@@ -72,7 +73,7 @@ def geometry_verdict(subject: Subject) -> Verdict:
     measured = measure_geometry(subject.loaded)
     mismatches = compare_geometry(meta, measured, tol=GEOMETRY_TOL)
     findings = [_finding(m) for m in mismatches]
-    closure = closure_residuals(subject)
+    closure, poses = closure_residuals(subject)
     if closure > GEOMETRY_TOL:
         findings.append(
             f"the loop does not close at analytic poses over the stroke: residual up to "
@@ -101,4 +102,6 @@ def geometry_verdict(subject: Subject) -> Verdict:
             "measured": {k: float(v) for k, v in measured.parameters.items()},
             "branch": measured.branch,
         },
+        None if not findings else "geometry",
+        {"judged_samples": poses},
     )

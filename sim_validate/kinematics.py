@@ -100,4 +100,6 @@ def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[
         "relative",
         tuple(findings),
         {"poses": len(xs), "per_output": worst},
+        None if passed else "kinematics",
+        {"judged_samples": len(xs)},
     )

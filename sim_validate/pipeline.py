@@ -25,7 +25,7 @@ from sim_validate.trace import Trace
 from sim_validate.verdict import Verdict
 
 # The scenarios a kind's record may name (mjcf.kinds.KindRecord.scenarios), by name.
-EXTRA_SCENARIOS: dict[str, Callable[[Subject, Scenario], tuple[Verdict, Trace]]] = {
+EXTRA_SCENARIOS: dict[str, Callable[[Subject, Scenario, str | None], tuple[Verdict, Trace]]] = {
     DEAD_CENTRE: dead_centre_run,
 }
 
@@ -57,16 +57,20 @@ def judge(
                 "kinematics": kinematics_verdict(s.model, s.meta, s.chain),
             }
         )
-    runs = _stroke_runs(subjects, scenario, nthread)
-    half = _stroke_runs(subjects, scenario.halved(), nthread)
+    resolved = [scenario.at(float(s.model.opt.timestep)) for s in subjects]
+    runs = _stroke_runs(subjects, resolved, nthread)
+    half = _stroke_runs(subjects, [sc.halved() for sc in resolved], nthread)
     out = []
     for s, v, run, run_half in zip(subjects, verdicts, runs, half, strict=True):
-        v["dynamics"] = dynamics_verdict(run, run_half)
+        upstream = next((k for k in ("geometry", "kinematics") if not v[k].passed), None)
+        v["dynamics"] = dynamics_verdict(s, run, run_half, upstream=upstream)
         traces = [run.trace]
         steps = len(run.trajectory.time) + len(run_half.trajectory.time) - 2
         if extra_scenarios:
             for name in s.record.scenarios:
-                v[name], trace = EXTRA_SCENARIOS[name](s, scenario)
+                failed = [x for x in v.values() if not x.passed]
+                upstream = failed[0].cause if failed else None
+                v[name], trace = EXTRA_SCENARIOS[name](s, run.scenario, upstream)
                 traces.append(trace)
                 steps += len(trace.time)
         out.append(Judgement(v, tuple(traces), steps))
@@ -74,13 +78,14 @@ def judge(
 
 
 def _stroke_runs(
-    subjects: Sequence[Subject], scenario: Scenario, nthread: int
+    subjects: Sequence[Subject], scenarios: Sequence[Scenario], nthread: int
 ) -> list[ScenarioRun]:
-    """The stroke scenario simulated for every subject: one batch per model size (a batch
-    shares MjData across its models), results in the subjects' order."""
-    prepared = [stroke_controls(s, scenario) for s in subjects]
+    """The stroke scenario (resolved per subject) simulated for every subject: one batch
+    per model size (a batch shares MjData across its models), results in the subjects'
+    order."""
+    prepared = [stroke_controls(s, sc) for s, sc in zip(subjects, scenarios, strict=True)]
     batches: dict[tuple[int, ...], list[int]] = {}
-    for i, (model, _) in enumerate(prepared):
+    for i, (model, _, _) in enumerate(prepared):
         sizes = (model.nq, model.nv, model.nu, model.na, model.nsensordata)
         batches.setdefault(sizes, []).append(i)
     runs: list[ScenarioRun | None] = [None] * len(subjects)
@@ -88,6 +93,7 @@ def _stroke_runs(
         models = [prepared[i][0] for i in members]
         trajectories = simulate_batch(models, [prepared[i][1] for i in members], nthread=nthread)
         for i, traj in zip(members, trajectories, strict=True):
-            runs[i] = judge_run(subjects[i], prepared[i][0], scenario, traj)
+            model, _, plan = prepared[i]
+            runs[i] = judge_run(subjects[i], model, scenarios[i], traj, plan)
         del trajectories
     return [r for r in runs if r is not None]

@@ -18,14 +18,17 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import SimValidateError
-from mjcf.errors import ModelCompileError, ModelGeometryError
+from mjcf.errors import MetadataError, ModelCompileError, ModelGeometryError
 from mjcf.kinds import KindRecord, kind_record, make_chain
 from mjcf.loader import LoadedModel, validate
 from mjcf.metadata import ModelMetadata
+from sim_validate.compare import analytic_ratio
+from sim_validate.drive import HARNESS, Drive, add_harness_servo, choose_drive
 from sim_validate.errors import ScenarioError
 from sim_validate.instrument import Instrumented, instrument
 from sim_validate.kinematics import require_mobility_one
-from sim_validate.scenario import Scenario, resolve_target
+from sim_validate.scenario import Scenario, check_stroke
+from sim_validate.singular import sample_inputs
 
 # A loop open by more than this at the initial pose is not assembled: the model cannot be
 # validated at all (bad input, exit 2). Below it an open loop is a failed geometry verdict
@@ -44,6 +47,7 @@ class Subject:
     instrumented: Instrumented  # compiled once, with position sensors
     loaded: LoadedModel  # the metadata, checked against the compiled model
     chain: Chain[Any]  # the analytic chain it is compared with
+    drive: Drive  # which actuator moves the input, and how (sim_validate.drive)
 
     @property
     def meta(self) -> ModelMetadata:
@@ -82,11 +86,48 @@ def prepare(
     meta = loaded.metadata
     chain = chain if chain is not None else make_chain(meta.kind, meta.parameters)
     _check_assembled(instrumented.model, meta, where)
+    _check_roles(meta, chain, where)
     try:
-        resolve_target(scenario, meta.initial_input, meta.stroke, chain.input_unit)
+        check_stroke(scenario, meta.initial_input, meta.stroke, chain.input_unit)
     except ScenarioError as exc:
         raise ScenarioError(f"{where!r}: {exc}") from exc
-    return Subject(name, where, spec, instrumented, loaded, chain)
+    drive = choose_drive(instrumented.model, meta)
+    if drive.mode == HARNESS:  # compiled once more, with the harness's servo on the input
+        driven = spec.copy()
+        add_harness_servo(driven, instrumented.model, meta)
+        instrumented = instrument(driven, drawing=drawing)
+        loaded = validate(instrumented.model, path=where)
+    return Subject(name, where, spec, instrumented, loaded, chain, drive)
+
+
+# An output whose ratio to the input stays below this (relative to the largest ratio of any
+# compared output) over the stroke does not move with the input: comparing its rate would
+# judge nothing.
+STILL_RATIO = 1e-9
+
+
+def _check_roles(meta: ModelMetadata, chain: Chain[Any], where: str) -> None:
+    """MetadataError unless every compared output is another joint than the input and
+    moves with the input somewhere over the stroke."""
+    if meta.input_joint in meta.output_joints:
+        raise MetadataError(
+            f"{where!r}: output joint {meta.input_joint!r} is the input joint: its rate "
+            "equals the input's whatever the model does; compare the joints the input "
+            "drives (output_joints)"
+        )
+    x = sample_inputs(meta, chain)
+    jac = chain.jacobian(x, branch=meta.branch)
+    ratios = {n: np.abs(analytic_ratio(chain, jac, meta.joint(n))) for n in meta.output_joints}
+    scale = max((float(np.max(r, initial=0.0)) for r in ratios.values()), default=0.0)
+    still = [
+        n for n, r in ratios.items() if not float(np.max(r, initial=0.0)) > STILL_RATIO * scale
+    ]
+    if still or scale == 0.0:
+        raise MetadataError(
+            f"{where!r}: output joint(s) {', '.join(still) or ', '.join(ratios)} do not move "
+            "with the input over the stroke (their analytic ratio is zero): a joint that "
+            "does not move judges nothing; map each output to the coordinate it turns with"
+        )
 
 
 def _check_assembled(model: mujoco.MjModel, meta: ModelMetadata, where: str) -> None:

@@ -46,6 +46,12 @@ class Verdict:
     unit: str  # "m" or "relative"
     findings: tuple[str, ...] = ()  # what is wrong, in words, and what to change
     details: dict[str, Any] = field(default_factory=dict)  # figures behind the verdict
+    # Why it failed: one of sim_validate.diagnose.CAUSES (None when it passed).
+    cause: str | None = None
+    # How much it judged: "judged_samples" (poses or samples the error is taken over) and,
+    # for a simulated scenario, "stroke_fraction" (of the declared stroke the simulated
+    # input swept) and "planned_fraction" (of the planned motion's span).
+    coverage: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -53,6 +59,8 @@ class Verdict:
             "error": self.error,
             "tolerance": self.tolerance,
             "unit": self.unit,
+            "cause": self.cause,
+            "coverage": dict(self.coverage),
             "findings": list(self.findings),
             **self.details,
         }

@@ -157,7 +157,9 @@ def test_default_softness_fails_dynamics_only_and_does_not_converge(tmp_path: Pa
     assert report.verdicts["kinematics"].passed and report.verdicts["geometry"].passed
     dyn = report.verdicts["dynamics"]
     assert dyn.details["order"] < 0.5
-    assert any("does not shrink with the step" in f for f in dyn.findings)
+    assert dyn.cause == "compliance"
+    assert dyn.details["compliance_share"] >= 0.5
+    assert any("constraint compliance" in f for f in dyn.findings)
 
 
 @pytest.mark.parametrize(
@@ -208,4 +210,8 @@ def test_run_json_matches_the_schema(tmp_path: Path) -> None:
     )
     for key in ("geometry", "kinematics", "dynamics"):
         assert {"passed", "error", "tolerance"} <= set(model["verdicts"][key])
-    assert doc["scenario"] == {"duration": 2.0, "timestep": 0.001, "target": None, "gravity": True}
+    assert doc["scenario"] == {"duration": 2.0, "timestep": None, "target": None, "gravity": True}
+    for v in model["verdicts"].values():
+        assert {"cause", "coverage"} <= set(v) and v["coverage"]["judged_samples"] > 0
+    assert model["verdicts"]["dynamics"]["timestep"] == 0.001  # the model's own
+    assert model["verdicts"]["dynamics"]["tracking"]["relative"] < 0.05

@@ -62,7 +62,8 @@ def test_correct_designs_pass(kind: str) -> None:
     for r in results:
         assert r.passed, r.failure
         assert [name for name, _, _ in r.errors] == ["geometry", "kinematics", "dynamics"]
-        assert r.steps == SHORT.nstep + SHORT.halved().nstep
+        resolved = SHORT.at(1e-3)  # the builder's timestep
+        assert r.steps == resolved.nstep + resolved.halved().nstep
 
 
 def test_result_does_not_depend_on_batch_or_threads() -> None:

@@ -1,0 +1,107 @@
+"""Why a verdict failed: the causes, each with what it means and what to change, and the
+direct measurement that tells a soft closure from integration error.
+
+Compliance is measured, not inferred from the order of convergence alone: at a paired
+sample the simulated velocity v splits into a part the loop constraints admit and a part
+normal to them, v_n = J+ (J v) (J the equality rows of efc_J at the paired configuration).
+The admissible part moves exactly as the analytic chain says, so the rate error that the
+soft closure explains for an output o is (v_n[o] - ratio_o v_n[input]) / peak |v_o|. Its
+maximum over the judged samples against the verdict's error is the compliance share.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from analytic.chain import Chain
+from mjcf.builder import SOLIMP, SOLREF
+from mjcf.constraints import equality_jacobian, nonzero_rows
+from mjcf.metadata import ModelMetadata
+from sim_validate.compare import Comparison, Paired, analytic_ratio, joint_columns
+
+# The causes a failed verdict names, and what each asks the author to change.
+CAUSES: dict[str, str] = {
+    "geometry": "the model's links, offsets or branch are not the declared chain's: make "
+    "the model's geometry and its metadata agree",
+    "kinematics": "the model's loop constraints admit another velocity ratio than the "
+    "analytic chain (a wrong joint axis or mapping, or a wrong formula)",
+    "compliance": "the loop closures are too soft for the mechanism's weight and speed: "
+    "the simulated motion leaves the constraint manifold",
+    "integration": "the timestep is too large for the rates the mechanism reaches: the "
+    "error shrinks with the step",
+    "coverage": "the input did not sweep enough of the planned stroke, or too few samples "
+    "were judged (a gear, ctrlrange, servo gain or joint limit that stops the input)",
+    "divergence": "the simulation left the rails (NaN, a bad-acceleration reset, or a "
+    "velocity beyond any mechanism's)",
+    "branch-change": "the mechanism passed a singular configuration and carried on in the "
+    "other assembly mode",
+}
+
+# Of the rate error, the share the soft closure explains above which compliance is the
+# cause. Measured (bundled cylinder crank, stroke scenario): a correct model 0.02-0.1, its
+# closure softened in solref only, solimp only, or both: 0.9-1.0.
+COMPLIANCE_SHARE = 0.5
+
+# Judged samples at which the normal velocity is evaluated (evenly spread, plus the worst).
+DIAGNOSIS_SAMPLES = 200
+
+STIFF_CLOSURE = (
+    f'solref="{SOLREF[0]:g} {SOLREF[1]:g}" solimp="{" ".join(f"{v:g}" for v in SOLIMP)}"'
+)
+
+
+def compliance_share(
+    model: mujoco.MjModel,
+    meta: ModelMetadata,
+    chain: Chain[object],
+    paired: Paired,
+    comparison: Comparison,
+) -> float:
+    """The share of the comparison's error that the constraint-normal velocity explains
+    (module docstring); 0 when there is no error."""
+    judged = np.flatnonzero(comparison.judged)
+    if comparison.error <= 0 or judged.size == 0:
+        return 0.0
+    worst = max(comparison.rates, key=lambda r: float(np.max(np.abs(r.error[judged]))))
+    k_worst = int(judged[np.argmax(np.abs(worst.error[judged]))])
+    picks = np.unique(
+        np.concatenate(
+            [judged[np.linspace(0, judged.size - 1, DIAGNOSIS_SAMPLES).astype(int)], [k_worst]]
+        )
+    )
+    data = mujoco.MjData(model)
+    _, d_in = joint_columns(model, meta.input_joint)
+    jac = chain.jacobian(comparison.x[picks], branch=meta.branch)
+    explained = 0.0
+    for i, k in enumerate(picks):
+        data.qpos[:] = paired.qpos[k]
+        mujoco.mj_fwdPosition(model, data)
+        rows = nonzero_rows(equality_jacobian(model, data))
+        v = paired.qvel[k]
+        normal = np.linalg.lstsq(rows, rows @ v, rcond=None)[0] if rows.size else 0 * v
+        for rate in comparison.rates:
+            peak = float(np.max(np.abs(rate.simulated[judged])))
+            if peak <= 0:
+                continue
+            ratio = float(np.asarray(analytic_ratio(chain, jac, meta.joint(rate.joint)))[i])
+            _, d_out = joint_columns(model, rate.joint)
+            explained = max(explained, abs(normal[d_out] - ratio * normal[d_in]) / peak)
+    return min(1.0, explained / comparison.error)
+
+
+def refsafe_clamp(model: mujoco.MjModel, dt: float) -> str:
+    """A sentence when a loop closure's solref time constant is below 2 dt, which MuJoCo
+    (refsafe) raises to 2 dt: the closure is then softer than written, by the timestep."""
+    if model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE:
+        return ""
+    for k in range(model.neq):
+        timeconst = float(model.eq_solref[k, 0])
+        if 0 < timeconst < 2 * dt:
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, k) or f"#{k}"
+            return (
+                f"equality {name!r} has solref time constant {timeconst:g} s, below 2 dt = "
+                f"{2 * dt:g} s, so MuJoCo raises it to 2 dt: reduce the timestep below "
+                f"{timeconst / 2:g} s"
+            )
+    return ""

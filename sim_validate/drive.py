@@ -1,0 +1,147 @@
+"""How the harness moves a model's input along a plan: through the model's own actuator
+where it can follow one, else through a servo the harness adds for the run.
+
+An actuator on the input joint follows a position plan when its force is affine in its
+control with position feedback (MuJoCo's `position`, or a `general` with biasprm[1] < 0):
+force = k ctrl + b0 + b1 L + b2 L_dot with L = gear q, so the control
+
+    ctrl = (-b1 L_ref - b2 L_dot_ref - b0) / k
+
+makes the force -b1 (L_ref - L) - b2 (L_dot_ref - L_dot): the servo with its velocity
+feed-forward, no lag. A velocity servo (b1 = 0, b2 < 0: MuJoCo's `velocity`) is given
+ctrl = (-b2 L_dot_ref - b0) / k and follows the rate. Any other actuator (a `motor`, a
+`cylinder`, one with activation dynamics) cannot follow a precomputed plan without
+feedback; its control is held at zero and the harness adds a position servo on the input
+joint for the run, its gains from the input's effective inertia (as the builder's).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mjcf.builder import SERVO_HZ, SERVO_ZETA
+from mjcf.constraints import effective_inertia
+from mjcf.metadata import ModelMetadata
+from sim_validate.plan import Plan
+from sim_validate.trace import FloatArray
+
+HARNESS_SERVO = "sim_validate:input_servo"
+
+POSITION, VELOCITY, HARNESS = "position servo", "velocity servo", "harness servo"
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Which actuator moves the input, and how."""
+
+    actuator: str  # its name in the compiled model
+    mode: str  # POSITION, VELOCITY or HARNESS
+    replaces: str = ""  # the model's own actuator, held at zero, when mode is HARNESS
+
+    def to_json(self) -> dict[str, Any]:
+        return {"actuator": self.actuator, "mode": self.mode, "replaces": self.replaces or None}
+
+
+def actuator_mode(model: mujoco.MjModel, aid: int) -> str:
+    """POSITION, VELOCITY or HARNESS for actuator `aid` (module docstring)."""
+    fixed_gain = model.actuator_gaintype[aid] == mujoco.mjtGain.mjGAIN_FIXED
+    affine_bias = model.actuator_biastype[aid] == mujoco.mjtBias.mjBIAS_AFFINE
+    no_dynamics = model.actuator_dyntype[aid] == mujoco.mjtDyn.mjDYN_NONE
+    k = float(model.actuator_gainprm[aid, 0])
+    if not (fixed_gain and affine_bias and no_dynamics and k != 0.0):
+        return HARNESS
+    b1, b2 = float(model.actuator_biasprm[aid, 1]), float(model.actuator_biasprm[aid, 2])
+    if b1 < 0:
+        return POSITION
+    if b1 == 0 and b2 < 0:
+        return VELOCITY
+    return HARNESS
+
+
+def choose_drive(model: mujoco.MjModel, meta: ModelMetadata) -> Drive:
+    """How the input of `model` is driven (its metadata's actuator, by its type)."""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, meta.actuator)
+    mode = actuator_mode(model, aid)
+    if mode == HARNESS:
+        return Drive(HARNESS_SERVO, HARNESS, meta.actuator)
+    return Drive(meta.actuator, mode)
+
+
+def add_harness_servo(spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMetadata) -> None:
+    """Add the harness's position servo on the input joint to `spec` (a copy: it is
+    changed), with kp = m w^2 and kv = 2 zeta m w from the input's effective inertia at
+    qpos0 in `model` (the compiled spec), w = 2 pi SERVO_HZ."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    m_eff = effective_inertia(model, data, int(model.jnt_dofadr[jid]))
+    w = 2 * math.pi * SERVO_HZ
+    act = spec.add_actuator(
+        name=HARNESS_SERVO, target=meta.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
+    )
+    act.set_to_position(kp=m_eff * w * w, kv=2 * SERVO_ZETA * m_eff * w)
+
+
+def controls(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> FloatArray:
+    """Controls (nstep, nu) that move the input along `plan`: the driving actuator's from
+    the formula of its mode (module docstring), every other actuator's zero. Not clipped to
+    the ctrlrange here: MuJoCo clamps, and `ctrl_shortfall` reports it."""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
+    joint = meta.joint(meta.input_joint)
+    gear = float(model.actuator_gear[aid, 0])
+    length = gear * (plan.x - joint.offset)  # the actuator's length L = gear * qpos
+    rate = gear * plan.xdot
+    k = float(model.actuator_gainprm[aid, 0])
+    b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
+    ctrl = np.zeros((len(plan.x), model.nu))
+    if drive.mode == VELOCITY:
+        ctrl[:, aid] = (-b2 * rate - b0) / k
+    else:
+        ctrl[:, aid] = (-b1 * length - b2 * rate - b0) / k
+    return ctrl
+
+
+def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
+    """Why the driving actuator cannot command the plan ("" when it can): a ctrlrange that
+    clamps the controls the plan needs (often a gear the ctrlrange was not scaled for). A
+    position servo is judged on the controls of the planned positions alone: its velocity
+    feed-forward may be clamped near the stroke's ends at no cost to the motion."""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
+    if not model.actuator_ctrllimited[aid]:
+        return ""
+    lo, hi = (float(v) for v in model.actuator_ctrlrange[aid])
+    steady = plan if drive.mode == VELOCITY else replace(plan, xdot=np.zeros_like(plan.xdot))
+    ctrl = controls(model, meta, drive, steady)
+    need_lo, need_hi = float(np.min(ctrl[:, aid])), float(np.max(ctrl[:, aid]))
+    slack = 1e-9 * max(1.0, abs(lo), abs(hi))
+    if need_lo >= lo - slack and need_hi <= hi + slack:
+        return ""
+    gear = float(model.actuator_gear[aid, 0])
+    return (
+        f"actuator {drive.actuator!r} cannot command the planned motion: it needs controls in "
+        f"[{need_lo:.6g}, {need_hi:.6g}] but its ctrlrange is [{lo:.6g}, {hi:.6g}] (gear "
+        f"{gear:g}); widen the ctrlrange or scale it by the gear, or declare the stroke the "
+        "actuator can reach"
+    )
+
+
+def joint_shortfall(model: mujoco.MjModel, meta: ModelMetadata, plan: Plan) -> str:
+    """Why the input joint's range forbids the plan ("" when it does not)."""
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    if not model.jnt_limited[jid]:
+        return ""
+    offset = meta.joint(meta.input_joint).offset
+    lo, hi = (float(v) + offset for v in model.jnt_range[jid])
+    if lo <= plan.span[0] and plan.span[1] <= hi:
+        return ""
+    return (
+        f"joint {meta.input_joint!r}'s range [{lo:.6g}, {hi:.6g}] (analytic units) does not "
+        f"hold the planned motion [{plan.span[0]:.6g}, {plan.span[1]:.6g}] inside the "
+        f"declared stroke [{meta.stroke[0]:.6g}, {meta.stroke[1]:.6g}]; widen the range or "
+        "declare the stroke the joint allows"
+    )

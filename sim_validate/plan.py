@@ -1,0 +1,197 @@
+"""The drive planned from the output: the lecture's inverse problem, done for real.
+
+The harness chooses the motion of the chain's primary output, then asks the chain which
+input gives it: a smooth output motion theta(t) inside the widest singularity-free piece of
+the declared stroke around the initial pose, out to its far end, back to its near end (when
+the model starts away from it) and home, each leg a half cosine, so the output is at rest
+at every turn; the input follows from the inverse displacement, x(t) = x(theta(t))
+(`analytic.inverse`), and its rate from the velocity relation, x_dot = J^-1 theta_dot. Near a
+dead centre (J^-1 -> 0) the input slows to rest by itself while the output keeps a bounded
+rate: no rate spike, no crossing.
+
+The peak rate of every hinge along the plan is bounded so that the integration error stays
+INTEGRATION_BUDGET (a tenth of the tolerance) below the tolerance: where the scenario's
+duration would ask for more, the plan's excursion is shrunk about the initial pose, down to
+MIN_EXCURSION of the usable stroke (below that the plan says it is out of bounds, and a
+failing verdict is blamed on the integration).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from analytic.chain import Chain
+from analytic.inverse import input_of_output
+from mjcf.metadata import ModelMetadata
+from mjcf.strokes import free_intervals
+from sim_validate.compare import analytic_ratio
+from sim_validate.scenario import DRIVE_MARGIN, Scenario
+from sim_validate.singular import SINGULAR_NEIGHBOURHOOD
+from sim_validate.trace import FloatArray
+from sim_validate.verdict import DYNAMICS_TOL
+
+# Integration error of the semi-implicit integrators with midpoint pairing, measured on the
+# bundled models driven over their stroke in 0.25 to 4 s (peak hinge rates w = 1 to 25
+# rad/s) at dt = 1 ms: the relative dynamics error is err ~ c w^2 dt (order ~1 in dt,
+# ~2 in w), c = 1.4e-4 s (four-bar), 3e-4 s (slider-crank), 5e-4 s (excavator), 1.0e-3 s
+# (cylinder crank, the cylinder's angle). The bound takes the worst with a margin of 1.5.
+EULER_ERROR_COEFF = 1.5e-3  # [s]
+# RK4 (post-step pairing) is fourth order: the same rates give errors below 1e-8.
+RK4_ERROR_COEFF = 0.0
+
+# The integration error the plan leaves itself: a tenth of the dynamics tolerance.
+INTEGRATION_BUDGET = DYNAMICS_TOL / 10
+
+# Smallest excursion the rate bound may shrink the plan to, as a fraction of the usable
+# stroke: the bundled models at --duration 0.5 need ~0.3, and a verdict on less than a
+# quarter of the stroke would judge too little of the mechanism.
+MIN_EXCURSION = 0.25
+
+# Distance kept from every singular input, as a fraction of the input range: twice the
+# neighbourhood whose samples are not judged, so that the planned motion is judged whole.
+CLEARANCE = 2 * SINGULAR_NEIGHBOURHOOD
+
+# A return to the near end of the usable stroke is planned only when it adds at least this
+# fraction of the far leg's output travel (a model at rest at a stroke end just goes out
+# and back).
+MIN_NEAR_LEG = 0.1
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The planned motion at the middle of every step k (t = (k + 1/2) dt), shape (nstep,)."""
+
+    x: FloatArray  # input [input unit]
+    xdot: FloatArray  # input rate
+    output: FloatArray  # primary output [output unit]
+    usable: tuple[float, float]  # the input interval the plan may use
+    span: tuple[float, float]  # the input interval the plan visits
+    excursion: float  # fraction of the usable output excursion planned (1: all of it)
+    peak_rate: float  # [rad/s] fastest hinge along the plan
+    rate_bound: float  # [rad/s] what the integrator resolves within INTEGRATION_BUDGET
+    within_bound: bool
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "usable": list(self.usable),
+            "span": list(self.span),
+            "excursion": self.excursion,
+            "peak_rate": self.peak_rate,
+            "rate_bound": self.rate_bound,
+            "within_bound": self.within_bound,
+        }
+
+
+def rate_bound(model: mujoco.MjModel) -> float:
+    """[rad/s] the peak hinge rate whose integration error is INTEGRATION_BUDGET at the
+    model's timestep and integrator (infinite where the error model gives none)."""
+    rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    coeff = RK4_ERROR_COEFF if rk4 else EULER_ERROR_COEFF
+    if coeff <= 0:
+        return math.inf
+    return math.sqrt(INTEGRATION_BUDGET / (coeff * float(model.opt.timestep)))
+
+
+def usable_interval(chain: Chain[Any], meta: ModelMetadata) -> tuple[float, float]:
+    """The piece of the declared stroke the plan may use: inside the singularity-free
+    interval holding the initial input, CLEARANCE of the input range from its ends, and
+    DRIVE_MARGIN of the stroke inside the stroke's own ends (a servo overshoots)."""
+    x0, (s_lo, s_hi) = meta.initial_input, meta.stroke
+    lo, hi = chain.input_range(branch=meta.branch)
+    pieces = [p for p in free_intervals(chain, meta.branch) if p[0] <= x0 <= p[1]]
+    a, b = max(pieces, key=lambda p: p[1] - p[0]) if pieces else (lo, hi)
+    clear = CLEARANCE * (hi - lo)
+    margin = DRIVE_MARGIN * (s_hi - s_lo)
+    return max(a + clear, s_lo + margin), min(b - clear, s_hi - margin)
+
+
+def _legs(t: FloatArray, waypoints: list[float], duration: float) -> tuple[FloatArray, FloatArray]:
+    """Output and its rate at times t along half-cosine legs through `waypoints`, each leg
+    lasting in proportion to its travel (so every leg has the same peak rate)."""
+    travel = np.abs(np.diff(waypoints))
+    total = float(travel.sum())
+    out = np.full_like(t, waypoints[0])
+    rate = np.zeros_like(t)
+    if total == 0.0:
+        return out, rate
+    start = 0.0
+    for (a, b), d in zip(itertools.pairwise(waypoints), travel, strict=True):
+        span = duration * float(d) / total
+        if span <= 0:
+            continue
+        inside = (t >= start) & (t < start + span)
+        tau = (t[inside] - start) / span
+        out[inside] = a + (b - a) * 0.5 * (1.0 - np.cos(np.pi * tau))
+        rate[inside] = (b - a) * 0.5 * np.pi * np.sin(np.pi * tau) / span
+        start += span
+    out[t >= start] = waypoints[-1]
+    return out, rate
+
+
+def plan_drive(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], scenario: Scenario
+) -> Plan:
+    """The planned motion for `scenario` (module docstring), at the model's timestep."""
+    dt = float(model.opt.timestep)
+    nstep = max(1, round(scenario.duration / dt))
+    t = np.asarray((np.arange(nstep) + 0.5) * dt, dtype=np.float64)
+    x0, branch = meta.initial_input, meta.branch
+    usable = usable_interval(chain, meta)
+    interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
+    theta_at = chain.pose(np.array([x0, *usable]), branch=branch)[chain.output_name]
+    theta0 = float(theta_at[0])
+    if scenario.target is not None:
+        far_x = float(np.clip(scenario.target, *interval))
+        theta_far = float(chain.pose(far_x, branch=branch)[chain.output_name])
+        ends = [theta_far]
+    else:
+        lo_t, hi_t = float(theta_at[1]), float(theta_at[2])
+        near, far = sorted((lo_t, hi_t), key=lambda v: abs(v - theta0))
+        ends = [far]
+        if abs(near - theta0) >= MIN_NEAR_LEG * abs(far - theta0):
+            ends.append(near)
+    bound = rate_bound(model)
+    hinges = [j for j in meta.joints if _is_hinge(model, j.joint)]
+
+    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+        waypoints = [theta0, *(theta0 + scale * (e - theta0) for e in ends), theta0]
+        waypoints = [float(w) for w in waypoints]
+        out, rate = _legs(t, waypoints, scenario.duration)
+        x = input_of_output(chain, out, branch=branch, interval=interval)
+        jac = chain.jacobian(x, branch=branch)
+        xdot = rate / jac[chain.output_name]
+        peak = max(
+            (float(np.max(np.abs(analytic_ratio(chain, jac, j) * xdot))) for j in hinges),
+            default=0.0,
+        )
+        return x, xdot, out, rate, peak
+
+    scale = 1.0
+    x, xdot, out, _, peak = build(scale)
+    for _ in range(4):  # the peak scales about linearly with the excursion
+        if peak <= bound or scale <= MIN_EXCURSION:
+            break
+        scale = max(MIN_EXCURSION, scale * 0.98 * bound / peak)
+        x, xdot, out, _, peak = build(scale)
+    return Plan(
+        x=x,
+        xdot=xdot,
+        output=out,
+        usable=usable,
+        span=(float(np.min(x)), float(np.max(x))),
+        excursion=scale,
+        peak_rate=peak,
+        rate_bound=bound,
+        within_bound=peak <= bound,
+    )
+
+
+def _is_hinge(model: mujoco.MjModel, joint: str) -> bool:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    return bool(model.jnt_type[jid] == mujoco.mjtJoint.mjJNT_HINGE)
