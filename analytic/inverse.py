@@ -12,12 +12,13 @@ velocity relation, x_dot = J^-1 theta_dot.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from analytic.chain import Chain, FloatArray
+from analytic.chain import Chain, FloatArray, wrap_angle
 from analytic.errors import AssemblyError
 
 # Grid on which the monotone output is tabulated before Newton refines the interpolation.
@@ -28,27 +29,65 @@ INVERSE_GRID = 1025
 NEWTON_STEPS = 3
 
 
-def input_of_output(
-    chain: Chain[Any], output: ArrayLike, *, branch: Any, interval: tuple[float, float]
-) -> FloatArray:
-    """Inputs x in `interval` (a piece of the input range with no singular input inside)
-    whose primary output is `output` [the output's unit]. AssemblyError for an output the
-    interval does not reach (naming the interval's output range)."""
+@dataclass(frozen=True)
+class OutputMap:
+    """The primary output of `chain` as a continuous, strictly monotone function of the
+    input over `interval` (angles unwrapped: an output crossing +-pi keeps counting), and
+    its inverse."""
+
+    chain: Chain[Any]
+    branch: Any
+    interval: tuple[float, float]
+    grid: FloatArray  # inputs, increasing, shape (INVERSE_GRID,)
+    table: FloatArray  # the output there, unwrapped
+
+    def _wrap(self, delta: FloatArray) -> FloatArray:
+        return wrap_angle(delta) if self.chain.output_unit == "rad" else delta
+
+    def output(self, x: ArrayLike) -> FloatArray:
+        """The output at inputs `x`, on the same unwrapped branch as the table."""
+        xa = np.asarray(x, dtype=np.float64)
+        near = np.interp(xa, self.grid, self.table)
+        theta = self.chain.pose(xa, branch=self.branch)[self.chain.output_name]
+        return np.asarray(near + self._wrap(theta - near), dtype=np.float64)
+
+    def input(self, output: ArrayLike) -> FloatArray:
+        """The inputs whose (unwrapped) output is `output`; AssemblyError for an output the
+        interval does not reach (naming the interval's output range)."""
+        grid, table = (
+            (self.grid, self.table)
+            if self.table[-1] >= self.table[0]
+            else (
+                self.grid[::-1],
+                self.table[::-1],
+            )
+        )
+        target = np.asarray(output, dtype=np.float64)
+        slack = 1e-9 * max(1.0, float(np.max(np.abs(table))))
+        if np.any(target < table[0] - slack) or np.any(target > table[-1] + slack):
+            lo, hi = self.interval
+            raise AssemblyError(
+                f"{self.chain.output_name} outside [{table[0]:.9g}, {table[-1]:.9g}], what the "
+                f"{self.chain.input_name} interval [{lo:.9g}, {hi:.9g}] reaches on branch "
+                f"{self.branch}"
+            )
+        x = np.interp(target, table, grid)
+        name = self.chain.output_name
+        for _ in range(NEWTON_STEPS):
+            theta = self.chain.pose(x, branch=self.branch)[name]
+            ratio = self.chain.jacobian(x, branch=self.branch)[name]
+            x = np.clip(x + self._wrap(target - theta) / ratio, *self.interval)
+        return np.asarray(x, dtype=np.float64)
+
+
+def output_map(chain: Chain[Any], *, branch: Any, interval: tuple[float, float]) -> OutputMap:
+    """The OutputMap of `chain` on `branch` over `interval`, a piece of the input range with
+    no singular input inside."""
     lo, hi = interval
     grid = np.linspace(lo, hi, INVERSE_GRID)
     table = chain.pose(grid, branch=branch)[chain.output_name]
-    if table[-1] < table[0]:
-        grid, table = grid[::-1], table[::-1]
-    target = np.asarray(output, dtype=np.float64)
-    slack = 1e-9 * max(1.0, float(np.max(np.abs(table))))
-    if np.any(target < table[0] - slack) or np.any(target > table[-1] + slack):
-        raise AssemblyError(
-            f"{chain.output_name} outside [{table[0]:.9g}, {table[-1]:.9g}], what the "
-            f"{chain.input_name} interval [{lo:.9g}, {hi:.9g}] reaches on branch {branch}"
-        )
-    x = np.interp(target, table, grid)
-    for _ in range(NEWTON_STEPS):
-        theta = chain.pose(x, branch=branch)[chain.output_name]
-        ratio = chain.jacobian(x, branch=branch)[chain.output_name]
-        x = np.clip(x + (target - theta) / ratio, lo, hi)
-    return np.asarray(x, dtype=np.float64)
+    if chain.output_unit == "rad":
+        table = np.unwrap(table)
+    return OutputMap(
+        chain, branch, (float(lo), float(hi)), grid, np.asarray(table, dtype=np.float64)
+    )

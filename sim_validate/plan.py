@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from analytic.inverse import input_of_output
+from analytic.inverse import output_map
 from mjcf.metadata import ModelMetadata
 from mjcf.strokes import free_intervals
 from sim_validate.compare import analytic_ratio
@@ -144,12 +144,11 @@ def plan_drive(
     x0, branch = meta.initial_input, meta.branch
     usable = usable_interval(chain, meta)
     interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
-    theta_at = chain.pose(np.array([x0, *usable]), branch=branch)[chain.output_name]
+    omap = output_map(chain, branch=branch, interval=interval)
+    theta_at = omap.output(np.array([x0, *usable]))
     theta0 = float(theta_at[0])
     if scenario.target is not None:
-        far_x = float(np.clip(scenario.target, *interval))
-        theta_far = float(chain.pose(far_x, branch=branch)[chain.output_name])
-        ends = [theta_far]
+        ends = [float(omap.output(np.clip(scenario.target, *interval)))]
     else:
         lo_t, hi_t = float(theta_at[1]), float(theta_at[2])
         near, far = sorted((lo_t, hi_t), key=lambda v: abs(v - theta0))
@@ -163,7 +162,7 @@ def plan_drive(
         waypoints = [theta0, *(theta0 + scale * (e - theta0) for e in ends), theta0]
         waypoints = [float(w) for w in waypoints]
         out, rate = _legs(t, waypoints, scenario.duration)
-        x = input_of_output(chain, out, branch=branch, interval=interval)
+        x = omap.input(out)
         jac = chain.jacobian(x, branch=branch)
         xdot = rate / jac[chain.output_name]
         peak = max(
