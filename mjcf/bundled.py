@@ -119,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     if stale:
         print(f"out of date: {', '.join(stale)}; run python -m mjcf.bundled")
         return 1
+    if args.check:
+        files = ", ".join(m.file for m in BUNDLED.values())
+        print(f"the bundled models are current: {files} equal the builder's output")
     return 0
 
 
