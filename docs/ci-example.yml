@@ -1,5 +1,6 @@
-# Example GitHub Actions workflow: validate the bundled models on every push and keep the
-# recordings, plots and summary as an artifact (also when a verdict fails).
+# Example GitHub Actions workflow: validate the bundled models on every push against the
+# committed baseline, and keep the recordings, plots and summary as an artifact (also when a
+# verdict fails).
 name: sim-validate
 on: [push, pull_request]
 jobs:
@@ -10,8 +11,10 @@ jobs:
       - uses: actions/setup-python@v5
         with:
           python-version: "3.11"
-      - name: Install and validate the bundled models
-        run: pip install -e . && sim-validate run
+      # Exit 1 when a verdict fails, and also when an error grew past the committed
+      # baseline's factor, a verdict flipped or a model is missing (README, "The baseline").
+      - name: Install and validate the bundled models against their baseline
+        run: pip install -e . && sim-validate run --baseline baselines/bundled.json
       - name: Tests
         run: pip install -e '.[test]' && python -m pytest -q
       - uses: actions/upload-artifact@v4

@@ -50,13 +50,16 @@ def bounded(message: str) -> str:
 
 def finite_float(text: str) -> float:
     """A finite number in plain decimal notation; argparse.ArgumentTypeError otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0  # not a number at all: said below
+    if not math.isfinite(value):  # inf, nan, 1e999
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {shown(text)}")
     if not _DECIMAL.fullmatch(text):
         raise argparse.ArgumentTypeError(
             f"must be a number in decimal notation (like 0.5, -0.04 or 1e-3), got {shown(text)}"
         )
-    value = float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {shown(text)}")
     return value
 
 

@@ -207,10 +207,12 @@ def compare(
             "differences may be the engine's"
         )
     if baseline["scenario"] != new["scenario"]:
+        old_s = json.dumps(baseline["scenario"], sort_keys=True)
+        new_s = json.dumps(new["scenario"], sort_keys=True)
         notes.append(
-            f"the baseline was written with scenario {json.dumps(baseline['scenario'], sort_keys=True)}, "
-            f"this run uses {json.dumps(new['scenario'], sort_keys=True)}: errors of another scenario "
-            "are not comparable; run with the baseline's options or write a baseline for these"
+            f"the baseline was written with scenario {old_s}, this run uses {new_s}: errors "
+            "of another scenario are not comparable; run with the baseline's options or write "
+            "a baseline for these"
         )
     failures: list[str] = []
     compared = 0

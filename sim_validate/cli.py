@@ -210,8 +210,11 @@ def _file_or_name(target: str, *, command: str) -> None:
     from sim_validate.validate import model_name
 
     path = Path(target)
-    if path.exists():
-        return
+    try:
+        if path.exists():
+            return
+    except OSError as exc:  # a name too long for the file system, say
+        raise UsageError(f"cannot use {shown(target)} as a model file: {exc.strerror}") from None
     if target in BUNDLED and command == "check":
         raise UsageError(
             f"'{target}' is the name of a bundled model, and check takes a model file: "

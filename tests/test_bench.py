@@ -22,7 +22,7 @@ NAMES = {
 
 
 def test_bench_json_keys(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "--model", "slider-crank", "--repeat", "1", "--json"]) == 0
+    assert main(["bench", "slider-crank", "--repeat", "1", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["model"] == "slider-crank"
     assert set(doc["timings"]) == NAMES
@@ -57,4 +57,4 @@ def test_bench_table(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_bad_usage(name: str, repeat: int, match: str) -> None:
     with pytest.raises(BenchError, match=match):
         run_bench(name, repeat=repeat)
-    assert main(["bench", "--model", name, "--repeat", str(repeat)]) == 2
+    assert main(["bench", name, "--repeat", str(repeat)]) == 2
