@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import CLI, CLI_TIMEOUT, FAST, RunCli, bundled_xml, cli_env, run_main
 
-from analytic.kinds import KINDS
+from mjcf.kinds import KINDS
 from sim_validate.arguments import MAX_MESSAGE, MAX_SHOWN, bounded, finite_float, integer
 from sim_validate.cli import DEFAULT_SEED, build_parser, parameter_help
 
