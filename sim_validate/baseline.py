@@ -97,8 +97,9 @@ class Comparison:
         lines += [f"REGRESSION {f}" for f in self.failures]
         if self.passed:
             lines.append(
-                f"baseline {self.source}: {self.compared} verdicts within x{ERROR_GROWTH_FACTOR:g} "
-                f"of their stored errors (errors <= {ERROR_FLOOR:g} not compared)"
+                f"baseline {self.source}: {self.compared} verdicts compared, no regression (no "
+                f"error above x{ERROR_GROWTH_FACTOR:g} its stored value and {ERROR_FLOOR:g}, "
+                "no verdict flipped, no model missing)"
             )
         else:
             lines.append(

@@ -17,6 +17,7 @@ import argparse
 import json
 import signal
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -236,7 +237,7 @@ def _closing_lines(out: Path, reports: Sequence[Any]) -> str:
         files += [r.outputs[k] for k in ("recording", "plot") if k in r.outputs]
     recordings = [r.outputs["recording"] for r in reports if "recording" in r.outputs]
     failed = [r.outputs["recording"] for r in reports if not r.passed and "recording" in r.outputs]
-    lines = ["wrote " + ", ".join(files)]
+    lines = [textwrap.fill("wrote " + ", ".join(files), width=100, subsequent_indent="  ")]
     if recordings:
         lines.append(f"open a recording with: rerun {(failed or recordings)[0]}")
     return "\n".join(lines)
