@@ -18,6 +18,8 @@ import sys
 # fraction (or a bare fraction), an optional exponent. No underscores, blanks, inf, nan.
 _DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _INTEGER = re.compile(r"[+-]?[0-9]+")
+# A negative number in that notation: a value, never an option (see cli._Parser).
+NEGATIVE_NUMBER = re.compile(r"^-([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?$")
 
 # Characters of one argument echoed in a message; longer ones are cut with their length
 # said. 120 keeps a long path readable; a message stays one terminal line or two.

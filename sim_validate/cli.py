@@ -26,7 +26,14 @@ from typing import Any, NoReturn
 from analytic.errors import SimValidateError
 from mjcf.kinds import KINDS
 from sim_validate import __version__
-from sim_validate.arguments import ascii_safe_streams, bounded, finite_float, integer, shown
+from sim_validate.arguments import (
+    NEGATIVE_NUMBER,
+    ascii_safe_streams,
+    bounded,
+    finite_float,
+    integer,
+    shown,
+)
 from sim_validate.cli_new import add_new_parser, parameter_help
 from sim_validate.errors import UsageError
 from sim_validate.outputs import OutputWriter
@@ -78,6 +85,9 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("allow_abbrev", False)
         kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
         super().__init__(*args, **kwargs)
+        # argparse takes "-4e-2" for an option (its pattern of negative numbers has no
+        # exponent), so `--e -4e-2` would fail; every negative decimal is a value here.
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         self.exit(

@@ -96,9 +96,12 @@ def test_numbers_are_read_strictly(text: str) -> None:
         finite_float(text)
 
 
-@pytest.mark.parametrize("text", ["0.5", "-4e-2", ".5", "5.", "1E-3", "+2", "12", "-0"])
+@pytest.mark.parametrize("text", ["0.5", "-4e-2", ".5", "5.", "1E-3", "+2", "12", "-0", "-.5"])
 def test_plain_decimal_numbers_are_accepted(text: str) -> None:
     assert finite_float(text) == float(text)
+    # as the value of an option, spaced or joined (argparse alone takes "-4e-2" for an option)
+    for argv in (["run", "--target", text], ["run", f"--target={text}"]):
+        assert build_parser().parse_args(argv).target == float(text)
 
 
 @pytest.mark.parametrize("text", ["1_0", "1.0", "\u0663", " 3", "3 ", "1e3", ""])
