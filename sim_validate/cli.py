@@ -14,10 +14,8 @@ read strictly (`sim_validate.arguments`).
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
-import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -32,11 +30,9 @@ from sim_validate.arguments import (
     bounded,
     finite_float,
     integer,
-    shown,
 )
 from sim_validate.cli_new import add_new_parser, parameter_help
-from sim_validate.errors import UsageError
-from sim_validate.outputs import OutputWriter
+from sim_validate.cli_run import check_command, run_command
 from sim_validate.scenario import Scenario
 
 __all__ = ["build_parser", "main", "parameter_help"]
@@ -69,12 +65,6 @@ BENCH_EXAMPLE = """examples:
   sim-validate bench                                     # cylinder-crank, 5 repeats
   sim-validate bench four-bar --repeat 20 --json
 """
-ORDER_LEGEND = (
-    "(order p): the dynamics error's order of convergence, p = log2(error at dt / error at\n"
-    "  dt/2), from the run repeated at dt/2: p ~ 1-2 is integration error (a smaller --dt\n"
-    "  helps); p ~ 0, an error that does not shrink with the step, is a model fault\n"
-    "  (constraint compliance)"
-)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -208,137 +198,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _scenario(args: argparse.Namespace) -> Scenario:
-    return Scenario(
-        duration=args.duration, timestep=args.dt, target=args.target, gravity=not args.no_gravity
-    )
-
-
-def _file_or_name(target: str, *, command: str) -> None:
-    """UsageError when `target` is given in the wrong form: a bundled name to `check`
-    (which takes a file), or a missing file that names a bundled model."""
-    from mjcf.bundled import BUNDLED, bundled_path
-    from sim_validate.validate import model_name
-
-    path = Path(target)
-    try:
-        if path.exists():
-            return
-    except OSError as exc:  # a name too long for the file system, say
-        raise UsageError(f"cannot use {shown(target)} as a model file: {exc.strerror}") from None
-    if target in BUNDLED and command == "check":
-        raise UsageError(
-            f"'{target}' is the name of a bundled model, and check takes a model file: "
-            f"run it by name with: sim-validate run {target}; or check its file: "
-            f"sim-validate check {bundled_path(target)}"
-        )
-    name = model_name(path)
-    if target not in BUNDLED and name in BUNDLED and target.endswith(".xml"):
-        raise UsageError(
-            f"model file {shown(target)} does not exist; for the bundled model of that "
-            f"name run: sim-validate run {name}"
-        )
-
-
-def _closing_lines(out: Path, reports: Sequence[Any]) -> str:
-    """Where the run wrote, by real file names, and how to open a recording."""
-    files = [str(out / "summary.json")]
-    for r in reports:
-        files += [r.outputs[k] for k in ("recording", "plot") if k in r.outputs]
-    recordings = [r.outputs["recording"] for r in reports if "recording" in r.outputs]
-    failed = [r.outputs["recording"] for r in reports if not r.passed and "recording" in r.outputs]
-    lines = [textwrap.fill("wrote " + ", ".join(files), width=100, subsequent_indent="  ")]
-    if recordings:
-        lines.append(f"open a recording with: rerun {(failed or recordings)[0]}")
-    return "\n".join(lines)
-
-
-def _print_table(reports: Sequence[Any]) -> None:
-    from sim_validate.summary import table
-
-    print(table(reports))
-    if any(
-        r.verdicts.get("dynamics") and "order" in r.verdicts["dynamics"].details for r in reports
-    ):
-        print(ORDER_LEGEND)
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    scenario = _scenario(args)
-    from sim_validate.baseline import compare, read_baseline, write_baseline
-
-    stored = read_baseline(args.baseline) if args.baseline else None
-    if args.write_baseline:
-        from mjcf.atomic import check_output_dir
-
-        check_output_dir(args.write_baseline.parent)
-    writer = OutputWriter()  # forked before the harness imports MuJoCo: see outputs.py
-    try:
-        for t in args.models:
-            _file_or_name(t, command="run")
-        from sim_validate.runner import resolve, run_models
-    except BaseException:
-        writer.close(cancel=True)
-        raise
-    from sim_validate.summary import summary_document, to_json_text
-
-    reports = run_models(resolve(args.models), scenario=scenario, out=args.out, writer=writer)
-    document = json.loads(to_json_text(summary_document(reports, scenario)))
-    passed = all(r.passed for r in reports)
-    comparison = compare(stored, document, source=str(args.baseline)) if stored else None
-    if comparison is not None:
-        document["baseline"] = comparison.to_json()
-        passed = passed and comparison.passed
-    if args.json:
-        sys.stdout.write(to_json_text(document))
-    else:
-        _print_table(reports)
-        for r in reports:
-            if not r.passed:
-                print(r.explain())
-        if comparison is not None:
-            print(comparison.text())
-        print(_closing_lines(args.out, reports))
-    if args.write_baseline:
-        if not passed:
-            print("baseline not written: a verdict failed; fix the model first", file=sys.stderr)
-        else:
-            written = write_baseline(args.write_baseline, document)
-            print(f"wrote baseline {written}", file=sys.stderr if args.json else sys.stdout)
-    return EXIT_PASSED if passed else EXIT_FAILED
-
-
-def _cmd_check(args: argparse.Namespace) -> int:
-    scenario = _scenario(args)
-    writer = OutputWriter()  # forked before the harness imports MuJoCo: see outputs.py
-    try:
-        _file_or_name(args.model, command="check")
-        from sim_validate.runner import ModelRef, run_models
-        from sim_validate.summary import summary_document, to_json_text
-        from sim_validate.validate import model_name
-    except BaseException:
-        writer.close(cancel=True)
-        raise
-
-    path = Path(args.model)
-    refs = [ModelRef(model_name(path), path)]
-    (report,) = run_models(refs, scenario=scenario, out=args.out, writer=writer)
-    if args.json:
-        sys.stdout.write(to_json_text(summary_document([report], scenario)))
-        return EXIT_PASSED if report.passed else EXIT_FAILED
-    _print_table([report])
-    if report.passed:
-        print(
-            f"{path}: the model reproduces the {report.kind} it declares "
-            "(geometry, kinematics and dynamics agree with the analytic chain)"
-        )
-    else:
-        print(f"{path}: the model does NOT reproduce the {report.kind} it declares:")
-        print(report.explain())
-    print(_closing_lines(args.out, [report]))
-    return EXIT_PASSED if report.passed else EXIT_FAILED
-
-
 def _terminate(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(signum)
 
@@ -364,9 +223,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.command == "run":
-            return _cmd_run(args)
+            return run_command(args)
         if args.command == "check":
-            return _cmd_check(args)
+            return check_command(args)
         if args.command == "sweep":
             from sim_validate.sweep import command as sweep_command
 
