@@ -150,7 +150,7 @@ def test_other_version_scenario_and_new_models_are_said_not_failed() -> None:
     assert c.passed, c.failures
     text = "\n".join(c.notes)
     assert "MuJoCo 4.0.1, this run uses 4.0.2" in text
-    assert '"timestep": 0.001' in text and '"timestep": 0.0005' in text and "not comparable" in text
+    assert '"timestep": null' in text and '"timestep": 0.0005' in text and "not comparable" in text
     assert "models not in the baseline, not compared: mine" in text
     assert "four-bar: verdicts not in the baseline, not compared: dead-centre" in text
 
