@@ -30,14 +30,15 @@ from mjcf.metadata import JointMap, ModelMetadata
 from sim_validate.singular import singular_mask, wrap_input
 from sim_validate.trace import BoolArray, FloatArray, RateTrace
 
-# Samples of the first SETTLE_TIME [s] are compared and drawn but not judged: starting from
-# rest, the stiff loop closure rings for a few steps before its force settles (the first
-# step's velocity ratio is ~3 % off, whatever dt; the ringing decays within ~20 ms). On
-# the bundled models it is below their floors, but on an excavator design whose bucket
-# barely turns (peak 0.015 rad/s, sweep seed 3, design 11) it alone gave 3.6e-4 of the peak
-# rate; from 20 ms on, 1.4e-6. Faults the suite catches (a soft closure, a wrong link) are
-# steady, not start-up transients.
-SETTLE_TIME = 0.02
+# Every scenario starts with the mechanism held at rest at its initial pose for SETTLE_TIME
+# [s] (sim_validate.plan, sim_validate.dead_centre); those samples are compared and drawn
+# but not judged: from the model's state at qpos0 (zero constraint force) the stiff loop
+# closure rings before its force carries the load. Under explicit Euler the ringing decays
+# within ~20 ms (the first step's velocity ratio ~3 % off, whatever dt); under implicitfast
+# the bundled excavator's took ~100 ms (4.5e-4 of the peak rate at 25 ms, 5.6e-5 from
+# 100 ms on, when the motion started at once). Faults the suite catches (a soft closure, a
+# wrong link) are steady, not start-up transients.
+SETTLE_TIME = 0.1
 
 
 def pairing_rule(model: mujoco.MjModel) -> str:

@@ -65,9 +65,12 @@ MOVING_FRACTION = 0.1
 
 def crank_profile(theta0: float, theta1: float, scenario: Scenario) -> FloatArray:
     """Monotone smooth ramp theta0 -> theta1 with zero velocity at both ends, shape (nstep,):
-    theta(t) = theta0 + (theta1 - theta0) (tau - sin(2 pi tau) / (2 pi)), tau = t / duration.
-    Its peak rate, at half time, is 2 |theta1 - theta0| / duration."""
-    tau = (np.arange(scenario.nstep) + 0.5) * scenario.dt / scenario.duration
+    theta(t) = theta0 + (theta1 - theta0) (tau - sin(2 pi tau) / (2 pi)), tau the time after
+    SETTLE_TIME (at rest before) over the rest of the duration. Its peak rate is
+    2 |theta1 - theta0| / (duration - SETTLE_TIME)."""
+    moving = scenario.duration - SETTLE_TIME  # at rest first, as every scenario
+    t = (np.arange(scenario.nstep) + 0.5) * scenario.dt - SETTLE_TIME
+    tau = np.clip(t / moving, 0.0, 1.0)
     ramp = theta0 + (theta1 - theta0) * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
     return np.asarray(ramp, dtype=np.float64)
 
@@ -75,7 +78,7 @@ def crank_profile(theta0: float, theta1: float, scenario: Scenario) -> FloatArra
 def crank_scenario(scenario: Scenario, model: mujoco.MjModel, travel: float) -> Scenario:
     """`scenario`, lengthened where its duration would drive the crank faster than the
     integrator resolves (`plan.rate_bound`): the crank's peak rate is 2 travel / duration."""
-    needed = 2 * abs(travel) / (RATE_BOUND_USE * rate_bound(model))
+    needed = SETTLE_TIME + 2 * abs(travel) / (RATE_BOUND_USE * rate_bound(model))
     return scenario if needed <= scenario.duration else replace(scenario, duration=needed)
 
 

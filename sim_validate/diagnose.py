@@ -105,3 +105,27 @@ def refsafe_clamp(model: mujoco.MjModel, dt: float) -> str:
                 f"{timeconst / 2:g} s"
             )
     return ""
+
+
+def implicit_damping(model: mujoco.MjModel, actuator: str) -> str:
+    """A sentence when an implicit integrator meets velocity-dependent forces on the chain:
+    MuJoCo's implicit and implicitfast update the velocity with M + dt D (D the damping of
+    the actuators and joints) but solve the loop constraints with M alone, so every step's
+    velocity leaves the closure in proportion to the damping. Measured on the bundled
+    excavator under implicitfast: 2.8e-4 of the peak rate with the servo's kv, 1.3e-4 with
+    kv / 2, 2.0e-5 with kv / 10."""
+    implicit = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    if model.opt.integrator not in implicit:
+        return ""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+    kv = -float(model.actuator_biasprm[aid, 2]) if aid >= 0 else 0.0
+    damped = kv > 0 or bool(np.any(model.dof_damping > 0))
+    if not damped:
+        return ""
+    return (
+        "the implicit integrator updates the velocity with the damping of the actuators and "
+        "joints (the input servo's kv = "
+        f"{kv:.3g}) but solves the loop closures without it, so each step leaves the closure "
+        'in proportion to that damping: use integrator="Euler", less damping, or a '
+        "smaller timestep"
+    )

@@ -5,14 +5,16 @@ An actuator on the input joint follows a position plan when its force is affine 
 control with position feedback (MuJoCo's `position`, or a `general` with biasprm[1] < 0):
 force = k ctrl + b0 + b1 L + b2 L_dot with L = gear q, so the control
 
-    ctrl = (-b1 L_ref - b2 L_dot_ref - b0) / k
+    ctrl = (-b1 L_ref - b2 L_dot_ref - b0 + F_hold / gear) / k
 
-makes the force -b1 (L_ref - L) - b2 (L_dot_ref - L_dot): the servo with its velocity
-feed-forward, no lag. A velocity servo (b1 = 0, b2 < 0: MuJoCo's `velocity`) is given
-ctrl = (-b2 L_dot_ref - b0) / k and follows the rate. Any other actuator (a `motor`, a
-`cylinder`, one with activation dynamics) cannot follow a precomputed plan without
-feedback; its control is held at zero and the harness adds a position servo on the input
-joint for the run, its gains from the input's effective inertia (as the builder's).
+makes the force -b1 (L_ref - L) - b2 (L_dot_ref - L_dot) + F_hold / gear: the servo with
+its velocity feed-forward and the static load at the initial pose held from the first
+step (F_hold, the generalized gravity and spring force along the mechanism's one degree
+of freedom), so the mechanism does not sag and ring at the start. Any other actuator (a
+`motor`, a `velocity` servo, which drifts off a position plan and ran a cylinder crank
+into its dead centre, a `cylinder`, one with activation dynamics) is held at zero control
+and the harness adds a position servo on the input joint for the run, its gains from the
+input's effective inertia (as the builder's).
 """
 
 from __future__ import annotations
@@ -25,14 +27,14 @@ import mujoco
 import numpy as np
 
 from mjcf.builder import SERVO_HZ, SERVO_ZETA
-from mjcf.constraints import effective_inertia
+from mjcf.constraints import effective_inertia, null_vector
 from mjcf.metadata import ModelMetadata
 from sim_validate.plan import Plan
 from sim_validate.trace import FloatArray
 
 HARNESS_SERVO = "sim_validate:input_servo"
 
-POSITION, VELOCITY, HARNESS = "position servo", "velocity servo", "harness servo"
+POSITION, HARNESS = "position servo", "harness servo"
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class Drive:
     """Which actuator moves the input, and how."""
 
     actuator: str  # its name in the compiled model
-    mode: str  # POSITION, VELOCITY or HARNESS
+    mode: str  # POSITION or HARNESS
     replaces: str = ""  # the model's own actuator, held at zero, when mode is HARNESS
 
     def to_json(self) -> dict[str, Any]:
@@ -48,19 +50,14 @@ class Drive:
 
 
 def actuator_mode(model: mujoco.MjModel, aid: int) -> str:
-    """POSITION, VELOCITY or HARNESS for actuator `aid` (module docstring)."""
+    """POSITION or HARNESS for actuator `aid` (module docstring)."""
     fixed_gain = model.actuator_gaintype[aid] == mujoco.mjtGain.mjGAIN_FIXED
     affine_bias = model.actuator_biastype[aid] == mujoco.mjtBias.mjBIAS_AFFINE
     no_dynamics = model.actuator_dyntype[aid] == mujoco.mjtDyn.mjDYN_NONE
     k = float(model.actuator_gainprm[aid, 0])
     if not (fixed_gain and affine_bias and no_dynamics and k != 0.0):
         return HARNESS
-    b1, b2 = float(model.actuator_biasprm[aid, 1]), float(model.actuator_biasprm[aid, 2])
-    if b1 < 0:
-        return POSITION
-    if b1 == 0 and b2 < 0:
-        return VELOCITY
-    return HARNESS
+    return POSITION if float(model.actuator_biasprm[aid, 1]) < 0 else HARNESS
 
 
 def choose_drive(model: mujoco.MjModel, meta: ModelMetadata) -> Drive:
@@ -87,10 +84,13 @@ def add_harness_servo(spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMet
     act.set_to_position(kp=m_eff * w * w, kv=2 * SERVO_ZETA * m_eff * w)
 
 
-def controls(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> FloatArray:
+def controls(
+    model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan, *, hold: bool = True
+) -> FloatArray:
     """Controls (nstep, nu) that move the input along `plan`: the driving actuator's from
-    the formula of its mode (module docstring), every other actuator's zero. Not clipped to
-    the ctrlrange here: MuJoCo clamps, and `ctrl_shortfall` reports it."""
+    the formula of the module docstring, every other actuator's zero. `hold`: add the
+    static load at the initial pose. Not clipped to the ctrlrange here: MuJoCo clamps, and
+    `ctrl_shortfall` reports it."""
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     joint = meta.joint(meta.input_joint)
     gear = float(model.actuator_gear[aid, 0])
@@ -99,11 +99,22 @@ def controls(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Pla
     k = float(model.actuator_gainprm[aid, 0])
     b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
     ctrl = np.zeros((len(plan.x), model.nu))
-    if drive.mode == VELOCITY:
-        ctrl[:, aid] = (-b2 * rate - b0) / k
-    else:
-        ctrl[:, aid] = (-b1 * length - b2 * rate - b0) / k
+    held = holding_force(model, meta) / gear if hold else 0.0
+    ctrl[:, aid] = (-b1 * length - b2 * rate - b0 + held) / k
     return ctrl
+
+
+def holding_force(model: mujoco.MjModel, meta: ModelMetadata) -> float:
+    """The generalized force on the input joint that holds the mechanism at rest at qpos0
+    against gravity and its joint springs: F = n . (qfrc_bias - qfrc_passive), n the
+    constraint null vector scaled to 1 on the input (virtual work along the one admissible
+    motion)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    n = null_vector(model, data)
+    n = n / n[int(model.jnt_dofadr[jid])]
+    return float(n @ (data.qfrc_bias - data.qfrc_passive))
 
 
 def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
@@ -115,8 +126,8 @@ def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, pla
     if not model.actuator_ctrllimited[aid]:
         return ""
     lo, hi = (float(v) for v in model.actuator_ctrlrange[aid])
-    steady = plan if drive.mode == VELOCITY else replace(plan, xdot=np.zeros_like(plan.xdot))
-    ctrl = controls(model, meta, drive, steady)
+    steady = replace(plan, xdot=np.zeros_like(plan.xdot))
+    ctrl = controls(model, meta, drive, steady, hold=False)
     need_lo, need_hi = float(np.min(ctrl[:, aid])), float(np.max(ctrl[:, aid]))
     slack = 1e-9 * max(1.0, abs(lo), abs(hi))
     if need_lo >= lo - slack and need_hi <= hi + slack:

@@ -25,6 +25,7 @@ from sim_validate.diagnose import (
     COMPLIANCE_SHARE,
     STIFF_CLOSURE,
     compliance_share,
+    implicit_damping,
     refsafe_clamp,
 )
 from sim_validate.drive import controls, ctrl_shortfall, joint_shortfall
@@ -33,7 +34,7 @@ from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
 from sim_validate.subject import Subject
 from sim_validate.trace import FloatArray, Trace
-from sim_validate.verdict import DYNAMICS_TOL, Verdict
+from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
 
 # Coverage: the judged samples must span this fraction of the planned motion's input span
 # (a correct model under the planned drive sweeps 0.99-1.0 of it; a servo saturated by a
@@ -234,6 +235,14 @@ def _failure(
     c = run.comparison
     assert c is not None
     t = run.trace.time
+    shortfalls = [
+        s
+        for s in (
+            ctrl_shortfall(run.model, subject.meta, subject.drive, run.plan),
+            joint_shortfall(run.model, subject.meta, run.plan),
+        )
+        if s
+    ]
     left = np.flatnonzero(c.outside | (c.pose_deviation > BRANCH_TOL))
     if left.size:
         k = int(left[0])
@@ -245,19 +254,14 @@ def _failure(
                 "analytic angle)"
             )
         )
-        return [
+        left_finding = (
             f"the mechanism {what} at t = {t[k]:.4g} s ({left.size} samples), at input "
             f"{c.x[k]:.6g} {subject.chain.input_unit}: it passed a singular configuration "
             "(keep the stroke clear of the dead centres, or stiffen the servo)"
-        ], upstream or "branch-change"
-    shortfalls = [
-        s
-        for s in (
-            ctrl_shortfall(run.model, subject.meta, subject.drive, run.plan),
-            joint_shortfall(run.model, subject.meta, run.plan),
         )
-        if s
-    ]
+        if shortfalls:  # the actuator could not follow the plan: that is the cause
+            return [*shortfalls, left_finding], "coverage"
+        return [left_finding], upstream or "branch-change"
     if (
         coverage["planned_fraction"] < MIN_COVERAGE
         or coverage["judged_samples"] < MIN_JUDGED_SAMPLES
@@ -293,20 +297,23 @@ def _rate_failure(
         f"by {c.error:.3g} of its peak (tolerance {DYNAMICS_TOL:g})"
     )
     clamp = refsafe_clamp(run.model, run.scenario.dt)
-    if share >= COMPLIANCE_SHARE and not clamp:
+    damping = implicit_damping(run.model, subject.drive.actuator)
+    if not clamp and ((share >= COMPLIANCE_SHARE and not damping) or order < MIN_CONVERGENCE_ORDER):
         return [
-            f"{head}; the loop closures' own violation explains {share:.0%} of it (order "
-            f"{order:.2f} over dt/2): constraint compliance, the equalities are too soft for "
-            f"the mechanism; stiffen them, e.g. {STIFF_CLOSURE} (tuned for dt <= 1 ms: scale "
-            "solref's k by 1/dt^2 and b by 1/dt)"
+            f"{head}; the loop closures' own violation explains {share:.0%} of it and the "
+            f"error shrinks with order {order:.2f} over dt/2: constraint compliance, the "
+            f"equalities are too soft for the mechanism; stiffen them, e.g. {STIFF_CLOSURE} "
+            "(tuned for dt <= 1 ms: scale solref's k by 1/dt^2 and b by 1/dt)"
         ], "compliance"
-    why = clamp or (
-        f"the peak hinge rate {run.plan.peak_rate:.3g} rad/s exceeds what dt = "
-        f"{run.scenario.dt:g} s resolves ({run.plan.rate_bound:.3g} rad/s): lengthen "
-        "--duration or reduce the timestep"
-        if not run.plan.within_bound
-        else f"reduce the timestep (the error shrinks with it: order {order:.2f})"
+    why = (
+        clamp
+        or damping
+        or (
+            f"the peak hinge rate {run.plan.peak_rate:.3g} rad/s exceeds what dt = "
+            f"{run.scenario.dt:g} s resolves ({run.plan.rate_bound:.3g} rad/s): lengthen "
+            "--duration or reduce the timestep"
+            if not run.plan.within_bound
+            else f"reduce the timestep (the error shrinks with it: order {order:.2f})"
+        )
     )
-    return [
-        f"{head}; the closures explain only {share:.0%} of it: integration error; {why}"
-    ], "integration"
+    return [f"{head}; integration error: {why}"], "integration"

@@ -1,13 +1,15 @@
 """The drive planned from the output: the lecture's inverse problem, done for real.
 
 The harness chooses the motion of the chain's primary output, then asks the chain which
-input gives it: a smooth output motion theta(t) inside the widest singularity-free piece of
-the declared stroke around the initial pose, out to its far end, back to its near end (when
-the model starts away from it) and home, each leg a half cosine, so the output is at rest
-at every turn; the input follows from the inverse displacement, x(t) = x(theta(t))
-(`analytic.inverse`), and its rate from the velocity relation, x_dot = J^-1 theta_dot. Near a
-dead centre (J^-1 -> 0) the input slows to rest by itself while the output keeps a bounded
-rate: no rate spike, no crossing.
+input gives it: at rest for SETTLE_TIME (the closure settles under the held load), then a
+smooth output motion theta(t) inside the widest singularity-free piece of the declared
+stroke around the initial pose, out to its far end and back to its near end, where it comes
+to rest (not to the initial pose, which may sit at a stroke end: arriving there the servo's
+velocity feed-forward would press against the actuator's limit), each leg a cycloid, so the
+output is at rest, and not accelerating, at every turn. The input follows from the inverse
+displacement, x(t) = x(theta(t)) (`analytic.inverse`), and its rate from the velocity
+relation, x_dot = J^-1 theta_dot. Near a dead centre (J^-1 -> 0) the input slows to rest by
+itself while the output keeps a bounded rate: no rate spike, no crossing.
 
 The peak rate of every hinge along the plan is bounded so that the integration error stays
 INTEGRATION_BUDGET (a tenth of the tolerance) below the tolerance: where the scenario's
@@ -30,7 +32,7 @@ from analytic.chain import Chain
 from analytic.inverse import output_map
 from mjcf.metadata import ModelMetadata
 from mjcf.strokes import free_intervals
-from sim_validate.compare import analytic_ratio
+from sim_validate.compare import SETTLE_TIME, analytic_ratio
 from sim_validate.scenario import DRIVE_MARGIN, Scenario
 from sim_validate.singular import SINGULAR_NEIGHBOURHOOD
 from sim_validate.trace import FloatArray
@@ -56,11 +58,6 @@ MIN_EXCURSION = 0.25
 # Distance kept from every singular input, as a fraction of the input range: twice the
 # neighbourhood whose samples are not judged, so that the planned motion is judged whole.
 CLEARANCE = 2 * SINGULAR_NEIGHBOURHOOD
-
-# A return to the near end of the usable stroke is planned only when it adds at least this
-# fraction of the far leg's output travel (a model at rest at a stroke end just goes out
-# and back).
-MIN_NEAR_LEG = 0.1
 
 
 @dataclass(frozen=True)
@@ -112,11 +109,14 @@ def usable_interval(chain: Chain[Any], meta: ModelMetadata) -> tuple[float, floa
 
 
 def _legs(t: FloatArray, waypoints: list[float], duration: float) -> tuple[FloatArray, FloatArray]:
-    """Output and its rate at times t along half-cosine legs through `waypoints`, each leg
-    lasting in proportion to its travel (so every leg has the same peak rate)."""
+    """Output and its rate at times t along cycloidal legs through `waypoints`,
+    theta = a + (b - a) (tau - sin(2 pi tau) / (2 pi)): velocity and acceleration zero at
+    both ends of every leg (a jump in acceleration at the start rang the closure of a model
+    under implicitfast for ~50 ms), each leg lasting in proportion to its travel (so every
+    leg has the same peak rate, 2 travel / duration of the leg)."""
     travel = np.abs(np.diff(waypoints))
     total = float(travel.sum())
-    out = np.full_like(t, waypoints[0])
+    out = np.full_like(t, waypoints[0])  # before the first leg (t < 0): at rest
     rate = np.zeros_like(t)
     if total == 0.0:
         return out, rate
@@ -127,8 +127,8 @@ def _legs(t: FloatArray, waypoints: list[float], duration: float) -> tuple[Float
             continue
         inside = (t >= start) & (t < start + span)
         tau = (t[inside] - start) / span
-        out[inside] = a + (b - a) * 0.5 * (1.0 - np.cos(np.pi * tau))
-        rate[inside] = (b - a) * 0.5 * np.pi * np.sin(np.pi * tau) / span
+        out[inside] = a + (b - a) * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
+        rate[inside] = (b - a) * (1.0 - np.cos(2 * np.pi * tau)) / span
         start += span
     out[t >= start] = waypoints[-1]
     return out, rate
@@ -140,28 +140,31 @@ def plan_drive(
     """The planned motion for `scenario` (module docstring), at the model's timestep."""
     dt = float(model.opt.timestep)
     nstep = max(1, round(scenario.duration / dt))
-    t = np.asarray((np.arange(nstep) + 0.5) * dt, dtype=np.float64)
+    # At rest for the first SETTLE_TIME (the closure settles), then the legs.
+    t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
+    moving = max(scenario.duration - SETTLE_TIME, dt)
     x0, branch = meta.initial_input, meta.branch
     usable = usable_interval(chain, meta)
     interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
     omap = output_map(chain, branch=branch, interval=interval)
     theta_at = omap.output(np.array([x0, *usable]))
     theta0 = float(theta_at[0])
+    lo_t, hi_t = float(theta_at[1]), float(theta_at[2])
     if scenario.target is not None:
-        ends = [float(omap.output(np.clip(scenario.target, *interval)))]
+        # Out to the target and back towards the initial pose, ending inside the usable
+        # stroke (the servo's feed-forward would press a stroke end it arrives at).
+        home = float(omap.output(np.clip(x0, *usable)))
+        ends = [float(omap.output(np.clip(scenario.target, *interval))), home]
     else:
-        lo_t, hi_t = float(theta_at[1]), float(theta_at[2])
         near, far = sorted((lo_t, hi_t), key=lambda v: abs(v - theta0))
-        ends = [far]
-        if abs(near - theta0) >= MIN_NEAR_LEG * abs(far - theta0):
-            ends.append(near)
+        ends = [far, near]
     bound = rate_bound(model)
     hinges = [j for j in meta.joints if _is_hinge(model, j.joint)]
 
     def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
-        waypoints = [theta0, *(theta0 + scale * (e - theta0) for e in ends), theta0]
+        waypoints = [theta0, *(theta0 + scale * (e - theta0) for e in ends)]
         waypoints = [float(w) for w in waypoints]
-        out, rate = _legs(t, waypoints, scenario.duration)
+        out, rate = _legs(t, waypoints, moving)
         x = omap.input(out)
         jac = chain.jacobian(x, branch=branch)
         xdot = rate / jac[chain.output_name]

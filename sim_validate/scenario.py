@@ -23,9 +23,10 @@ DRIVE_MARGIN = 0.05
 class Scenario:
     """Drive the chain over its stroke and back, planned from its output (`sim_validate.plan`).
 
-    The output moves along half-cosine legs from the model's initial pose out to the far
-    end of the usable stroke, back to its near end and home (or, with `target`, out to the
-    input value `target` and back), at rest at every turn. Gravity stays on, so a closure
+    After SETTLE_TIME at rest, the output moves along cycloidal legs from the model's
+    initial pose out to the far end of the usable stroke and back to its near end (or, with
+    `target`, out to the input value `target` and back towards the initial pose), at rest
+    at every turn. Gravity stays on, so a closure
     too soft for the mechanism's own weight shows.
     """
 
