@@ -18,6 +18,13 @@ custom data. The layout (schema version 1), in the order it is written:
     text    sim_validate:site:POINT            site name
     text    sim_validate:loop:EQUALITY         "point=P site1=S1 site2=S2"
 
+A joint whose positive qpos runs against its analytic coordinate carries ` sign=-1` at the
+end of its joint text (analytic value = sign * qpos + offset); the default +1 is not written.
+
+Several chains in one model (an excavator's boom, arm and bucket): the schema once, then
+each chain's fields as above under `sim_validate:chain:NAME:` (e.g.
+`sim_validate:chain:boom:kind`). A model with one chain keeps the layout above.
+
 `<custom>` survives compile and save (`MjModel.numeric_*`, `text_*`), so a harness reading
 the file alone knows what the model claims to be.
 """
@@ -49,12 +56,13 @@ REQUIRED_FIELDS: tuple[tuple[str, str], ...] = (
 FAMILIES: tuple[tuple[str, str], ...] = (
     ("parameter:NAME", "<numeric> [value], one per chain parameter [m or rad]"),
     ("unit:NAME", "<text> m or rad, one per chain parameter"),
-    ("joint:JOINT", "<text> 'role=R coordinate=C relative_to=C2', one per mechanism joint"),
+    ("joint:JOINT", "<text> 'role=R coordinate=C relative_to=C2 [sign=-1]', one per joint"),
     ("offset:JOINT", "<numeric> [analytic value - qpos], one per mechanism joint"),
     ("site:POINT", "<text>, the site standing for analytic point POINT"),
     ("loop:EQUALITY", "<text> 'point=P site1=S1 site2=S2', one per loop-closing equality"),
 )
 _FAMILY_PREFIXES = tuple(f.split(":")[0] + ":" for f, _ in FAMILIES)
+CHAIN_PREFIX = "chain:"  # then NAME: and a chain's fields, for several chains in one model
 
 
 def describe_fields() -> str:
@@ -75,11 +83,20 @@ def _check_name(name: str, what: str) -> None:
         )
 
 
-def write_metadata(spec: mujoco.MjSpec, metadata: ModelMetadata) -> None:
+def write_metadata(spec: mujoco.MjSpec, metadata: ModelMetadata, *, chain: str = "") -> None:
     """Add `metadata` to `spec` as `<custom>` fields (layout in the module docstring).
-    Raises MetadataError if the spec already carries suite metadata."""
+    With `chain`, under `sim_validate:chain:CHAIN:` (several chains in one model; the
+    schema field is written once). Raises MetadataError if the spec already carries
+    single-chain metadata, or that chain's."""
     existing = [n.name for n in spec.numerics] + [t.name for t in spec.texts]
-    clash = [n for n in existing if n.startswith(PREFIX)]
+    head = PREFIX + (f"{CHAIN_PREFIX}{chain}:" if chain else "")
+    if chain:
+        _check_name(chain, "chain")
+        if ":" in chain:
+            raise MetadataError(f"chain name {chain!r} cannot contain ':'; rename it")
+    suite = [n for n in existing if n.startswith(PREFIX) and n != PREFIX + "schema"]
+    clash = [n for n in suite if n.startswith(head)] if chain else suite
+    clash += [n for n in suite if not n.startswith(PREFIX + CHAIN_PREFIX)] if chain else []
     if clash:
         raise MetadataError(
             f"the spec already carries suite metadata ({names_list(clash[:3])}, ...); "
@@ -88,18 +105,21 @@ def write_metadata(spec: mujoco.MjSpec, metadata: ModelMetadata) -> None:
 
     def num(name: str, values: Any) -> None:
         data = np.atleast_1d(np.asarray(values, dtype=np.float64))
-        spec.add_numeric(name=PREFIX + name, size=data.size, data=data.tolist())
+        spec.add_numeric(name=head + name, size=data.size, data=data.tolist())
 
     def text(name: str, value: str) -> None:
         if not value:
-            raise MetadataError(f"metadata field {PREFIX}{name} cannot be empty")
-        spec.add_text(name=PREFIX + name, data=value)
+            raise MetadataError(f"metadata field {head}{name} cannot be empty")
+        spec.add_text(name=head + name, data=value)
 
     for j in metadata.joints:
         _check_name(j.joint, "joint")
+        if j.sign not in (1, -1):
+            raise MetadataError(f"joint {j.joint!r}: sign must be +1 or -1, got {j.sign!r}")
     for name in metadata.output_joints:
         _check_name(name, "output joint")
-    num("schema", SCHEMA_VERSION)
+    if PREFIX + "schema" not in existing:
+        spec.add_numeric(name=PREFIX + "schema", size=1, data=[float(SCHEMA_VERSION)])
     text("kind", metadata.kind)
     for key, value in metadata.parameters.items():
         num(f"parameter:{key}", value)
@@ -113,7 +133,8 @@ def write_metadata(spec: mujoco.MjSpec, metadata: ModelMetadata) -> None:
     for j in metadata.joints:
         text(
             f"joint:{j.joint}",
-            f"role={j.role} coordinate={j.coordinate} relative_to={j.relative_to}",
+            f"role={j.role} coordinate={j.coordinate} relative_to={j.relative_to}"
+            + (" sign=-1" if j.sign == -1 else ""),
         )
         num(f"offset:{j.joint}", j.offset)
     for point, site in metadata.sites.items():
@@ -190,17 +211,19 @@ class _Reader:
             raise self._missing(name, "text", need)
         return self.texts[name].strip()
 
-    def pairs(self, name: str, keys: tuple[str, ...], need: str) -> dict[str, str]:
-        """A text field of `key=value` words with exactly `keys`."""
+    def pairs(
+        self, name: str, keys: tuple[str, ...], need: str, optional: tuple[str, ...] = ()
+    ) -> dict[str, str]:
+        """A text field of `key=value` words with exactly `keys` (and any of `optional`)."""
         raw = self.text(name, need)
         out: dict[str, str] = {}
         for word in raw.split():
             key, eq, value = word.partition("=")
-            if not eq or key not in keys or key in out:
+            if not eq or key not in keys + optional or key in out:
                 break
             out[key] = value
         else:
-            if set(out) == set(keys):
+            if set(out) - set(optional) == set(keys):
                 return out
         raise MetadataError(
             f"metadata field {PREFIX}{name} must read {need}, found {raw!r}; "
@@ -235,19 +258,80 @@ def _check_known(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> None
         )
 
 
-def read_metadata(model: mujoco.MjModel) -> ModelMetadata:
-    """The metadata stored in a compiled model's `<custom>` fields.
+def has_metadata(model: mujoco.MjModel) -> bool:
+    """Whether the compiled model carries any suite `<custom>` field."""
+    numerics, texts = _fields(model)
+    return bool(numerics or texts)
 
-    Raises MetadataError naming the field for a model without suite metadata (listing
-    every required field), a missing field, a field of the wrong type or size, or a
-    schema version this code does not read. Does not check the names against the model
-    (the loader does)."""
+
+def _split_chains(
+    numerics: dict[str, np.ndarray], texts: dict[str, str]
+) -> dict[str, tuple[dict[str, np.ndarray], dict[str, str]]]:
+    """The fields by chain: "" for the single-chain layout, else each chain's fields with
+    `chain:NAME:` stripped (the schema field shared by all)."""
+    out: dict[str, tuple[dict[str, np.ndarray], dict[str, str]]] = {}
+    for fields, pos in ((numerics, 0), (texts, 1)):
+        for name, value in fields.items():
+            chain, rest = "", name
+            if name.startswith(CHAIN_PREFIX):
+                chain, _, rest = name[len(CHAIN_PREFIX) :].partition(":")
+            elif name == "schema":
+                continue
+            out.setdefault(chain, ({}, {}))[pos][rest] = value  # type: ignore[index]
+    if "schema" in numerics:
+        for group in out.values():
+            group[0]["schema"] = numerics["schema"]
+    if "schema" in texts:
+        for group in out.values():
+            group[1]["schema"] = texts["schema"]
+    return out
+
+
+def read_chains(model: mujoco.MjModel) -> dict[str, ModelMetadata]:
+    """Every chain's metadata in a compiled model, by chain name ("" for a model in the
+    single-chain layout). MetadataError as read_metadata, the field named with its chain."""
     numerics, texts = _fields(model)
     if not numerics and not texts:
         raise MetadataError(
             f"the model carries no sim_validate metadata (no <custom> field named "
             f"{PREFIX}...); build it with mjcf.builder or add these fields:\n{describe_fields()}"
         )
+    groups = _split_chains(numerics, texts)
+    if "" in groups and len(groups) > 1:
+        raise MetadataError(
+            f"the model mixes the single-chain metadata layout with per-chain fields "
+            f"({PREFIX}{CHAIN_PREFIX}NAME:...): write every chain under its name"
+        )
+    out = {}
+    for chain, (nums, txts) in groups.items():
+        try:
+            out[chain] = _read_one(nums, txts)
+        except MetadataError as exc:
+            if not chain:
+                raise
+            raise MetadataError(f"chain {chain!r}: {exc}") from exc
+    return out
+
+
+def read_metadata(model: mujoco.MjModel) -> ModelMetadata:
+    """The metadata stored in a compiled model's `<custom>` fields.
+
+    Raises MetadataError naming the field for a model without suite metadata (listing
+    every required field), a missing field, a field of the wrong type or size, or a
+    schema version this code does not read; a model carrying several chains' metadata
+    has to be read with read_chains. Does not check the names against the model (the
+    loader does)."""
+    chains = read_chains(model)
+    if len(chains) > 1:
+        raise MetadataError(
+            f"the model carries the metadata of {len(chains)} chains ({names_list(chains)}); "
+            f"read them with mjcf.custom_fields.read_chains and check each chain on its own"
+        )
+    return next(iter(chains.values()))
+
+
+def _read_one(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> ModelMetadata:
+    """One chain's metadata from its fields (prefixes stripped)."""
     _check_known(numerics, texts)
     r = _Reader(numerics, texts)
     version = r.scalar("schema", f"[{SCHEMA_VERSION}]")
@@ -281,11 +365,25 @@ def read_metadata(model: mujoco.MjModel) -> ModelMetadata:
         words = r.pairs(
             f"joint:{jn}",
             ("role", "coordinate", "relative_to"),
-            "'role=R coordinate=C relative_to=C2' (relative_to empty for a grounded joint)",
+            "'role=R coordinate=C relative_to=C2 [sign=-1]' (relative_to empty for a "
+            "grounded joint)",
+            optional=("sign",),
         )
-        offset = r.scalar(f"offset:{jn}", f"analytic value - qpos of joint {jn}")
+        if words.get("sign", "1") not in ("1", "+1", "-1"):
+            raise MetadataError(
+                f"metadata field {PREFIX}joint:{jn} has sign={words['sign']}; sign is 1 "
+                f"or -1 (analytic value = sign * qpos + offset)"
+            )
+        offset = r.scalar(f"offset:{jn}", f"analytic value - sign * qpos of joint {jn}")
         joints.append(
-            JointMap(jn, words["role"], words["coordinate"], words["relative_to"], offset)
+            JointMap(
+                jn,
+                words["role"],
+                words["coordinate"],
+                words["relative_to"],
+                offset,
+                -1 if words.get("sign") == "-1" else 1,
+            )
         )
     stroke = r.numeric("stroke", 2, "[lo, hi], the input limits")
     if not stroke[0] < stroke[1]:

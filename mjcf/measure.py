@@ -2,7 +2,9 @@
 
 The model's geometry is where its joints turn and where its loops close: the hinge anchors
 and slide axes (`data.xanchor`, `data.xaxis`) and the sites the loop-closing connects pull
-together, each projected onto the mechanism's x-z plane. From them come the chain's
+together, each projected onto the mechanism's plane: normal to its hinge axes, oriented so
+that the mapped hinges turn counter-clockwise (`JointMap.sign` times the axis; for the
+builder's models, axes (0, -1, 0), that is the world x-z plane). From them come the chain's
 parameters (link lengths, the signed offset e, the angle alpha of a series chain), its
 input value and branch at the initial pose, and the loop residual. `compare_geometry`
 holds these against the metadata, parameter by parameter.
@@ -45,8 +47,8 @@ class MeasuredGeometry:
     branch: Any  # the branch whose analytic points match the model's (None if none does)
     branch_error: float  # max distance of the model's points from that branch's [m]
     loop_residual: float  # max |efc_pos| of the equality rows at qpos0 [m]
-    off_plane: float  # largest distance of a used anchor or site from the x-z plane [m]
-    axis_tilt: float  # largest sine of the angle of a hinge axis off y, or a slide off x-z
+    off_plane: float  # largest distance of a used anchor or site from the plane [m]
+    axis_tilt: float  # largest sine of a hinge axis off the normal, or a slide off the plane
     input_unit: str  # unit of initial_input: "m" or "rad"
     points: dict[str, FloatArray]  # measured points in the chain's frame, shape (2,) [m]
 
@@ -81,6 +83,30 @@ def _cross(a: FloatArray, b: FloatArray) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
 
+def plane_basis(normal: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors (e1, e2) spanning the plane normal to `normal` (unit), with
+    e1 x e2 = normal, so that counter-clockwise about the normal is e1 -> e2: e1 is world
+    x projected onto the plane (world y where x is the normal). For normal (0, -1, 0),
+    e1 = x and e2 = z exactly: the builder's x-z plane."""
+    n = np.asarray(normal, dtype=np.float64)
+    ref = np.eye(3)[0] if abs(float(n[0])) < 0.9 else np.eye(3)[1]
+    e1 = ref - float(ref @ n) * n
+    e1 = e1 / np.linalg.norm(e1)
+    return np.asarray(e1, dtype=np.float64), np.asarray(np.cross(n, e1), dtype=np.float64)
+
+
+def plane_normal(model: mujoco.MjModel, data: mujoco.MjData, md: ModelMetadata) -> FloatArray:
+    """The mechanism's plane normal: the sum of sign * axis over the mapped hinges,
+    normalised ((0, -1, 0) if none). A hinge turns its child counter-clockwise about it."""
+    total = np.zeros(3)
+    for j in md.joints:
+        jid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.joint))
+        if jid >= 0 and int(model.jnt_type[jid]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            total += j.sign * np.asarray(data.xaxis[jid])
+    norm = float(np.linalg.norm(total))
+    return total / norm if norm > 0 else np.array([0.0, -1.0, 0.0])
+
+
 class _Probe:
     """Plane positions of a model's anchors, axes and sites at qpos0."""
 
@@ -89,10 +115,20 @@ class _Probe:
         self.data = mujoco.MjData(model)
         mujoco.mj_forward(model, self.data)
         self.off_plane = 0.0
+        self.normal = plane_normal(model, self.data, md)
+        self.e1, self.e2 = plane_basis(self.normal)
+        hinges = [
+            int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.joint)) for j in md.joints
+        ]
+        hinges = [i for i in hinges if i >= 0]
+        # The plane passes through the first mapped joint's anchor (the builder's: y = 0).
+        self.level = float(self.data.xanchor[hinges[0]] @ self.normal) if hinges else 0.0
 
-    def _plane(self, v: FloatArray, *, y0: float = 0.0) -> FloatArray:
-        self.off_plane = max(self.off_plane, abs(float(v[1]) - y0))
-        return np.array([v[0], v[2]], dtype=np.float64)
+    def _plane(self, v: FloatArray, *, direction: bool = False) -> FloatArray:
+        """A point (or, with `direction`, a vector) in plane coordinates (e1, e2)."""
+        if not direction:
+            self.off_plane = max(self.off_plane, abs(float(v @ self.normal) - self.level))
+        return np.array([v @ self.e1, v @ self.e2], dtype=np.float64)
 
     def _joint(self, coordinate: str) -> int:
         try:
@@ -111,7 +147,7 @@ class _Probe:
 
     def axis(self, coordinate: str) -> FloatArray:
         """Unit direction of the slide of `coordinate`, in the plane."""
-        axis = self._plane(self.data.xaxis[self._joint(coordinate)])
+        axis = self._plane(self.data.xaxis[self._joint(coordinate)], direction=True)
         return np.asarray(axis / np.linalg.norm(axis), dtype=np.float64)
 
     def site(self, point: str, *, on: str | None = None) -> FloatArray:
@@ -142,6 +178,9 @@ def measure_cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
     r, pp = p.anchor("theta2"), p.anchor("theta4")
     q_crank, q_piston = p.site("Q", on="theta2"), p.site("Q", on="s")
     u = p.axis("s")
+    # The throw s >= 0 runs from P's side towards Q: the axis as written may point either
+    # way (a slide on the barrel instead of the rod, or axis reversed), u is oriented.
+    u = -u if float((q_piston - pp) @ u) < 0 else u
     m = np.array([u[1], -u[0]])
     params = {
         "l1": float(np.linalg.norm(pp - r)),
@@ -173,7 +212,7 @@ def measure_slider_crank(p: _Probe) -> Measured:
     signed e = u x (B - O) (B on the slider)."""
     o, a = p.anchor("theta2"), p.anchor("theta3")
     b_rod, b_slider = p.site("B", on="theta3"), p.site("B", on="x")
-    u = p.axis("x")
+    u = p.axis("x") * p.md.joint_for("x").sign  # x = sign * qpos + offset runs along u
     params = {
         "l2": float(np.linalg.norm(a - o)),
         "l3": float(np.linalg.norm(b_rod - a)),
@@ -227,9 +266,9 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
         jid = int(mujoco.mj_name2id(loaded.model, mujoco.mjtObj.mjOBJ_JOINT, j.joint))
         axis = probe.data.xaxis[jid]
         if int(loaded.model.jnt_type[jid]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            tilt = max(tilt, float(np.hypot(axis[0], axis[2])))
+            tilt = max(tilt, float(np.linalg.norm(np.cross(axis, probe.normal))))
         else:
-            tilt = max(tilt, abs(float(axis[1])))
+            tilt = max(tilt, abs(float(axis @ probe.normal)))
     return MeasuredGeometry(
         parameters=params,
         initial_input=x0,
@@ -279,8 +318,8 @@ def pose_qpos(
     model: mujoco.MjModel, metadata: ModelMetadata, chain: Chain[Any], x: ArrayLike
 ) -> tuple[NDArray[np.intp], FloatArray]:
     """The analytic poses at inputs `x` as qpos: (addresses of the mapped joints, shape
-    (nj,); their values, shape x.shape + (nj,)), with qpos = pose[coordinate]
-    - pose[relative_to] - offset. One vectorised evaluation of the chain for all inputs."""
+    (nj,); their values, shape x.shape + (nj,)), with qpos = sign * (pose[coordinate]
+    - pose[relative_to] - offset). One vectorised evaluation of the chain for all inputs."""
     pose = chain.pose(x, branch=metadata.branch)
     adr = np.array(
         [
@@ -289,8 +328,8 @@ def pose_qpos(
         ],
         dtype=np.intp,
     )
-    values = [
-        pose[j.coordinate] - (pose[j.relative_to] if j.relative_to else 0.0) - j.offset
+    values = [  # sign is +-1, so qpos = (analytic - offset) / sign = sign * (analytic - offset)
+        j.sign * (pose[j.coordinate] - (pose[j.relative_to] if j.relative_to else 0.0) - j.offset)
         for j in metadata.joints
     ]
     return adr, np.stack(values, axis=-1)

@@ -6,7 +6,7 @@ parameters the model stands for and which joint plays which role.
 
 Coordinate convention: for every mapped joint,
 
-    analytic value = qpos + offset,   analytic value = pose[coordinate] - pose[relative_to]
+    analytic value = sign * qpos + offset,   analytic value = pose[coordinate] - pose[relative_to]
 
 where `pose` is the analytic chain's `pose(x, branch=...)` and `relative_to` is empty for
 a joint measured from the ground (a hinge on the world or a slide in a grounded body).
@@ -26,13 +26,16 @@ class JointMap:
     role: str  # what it is in the mechanism, e.g. "input", "crank", "cylinder_pivot"
     coordinate: str  # analytic coordinate, a key of chain.pose(), e.g. "theta2"
     relative_to: str  # "" for a grounded joint, else the coordinate it is measured from
-    offset: float  # analytic value - qpos [rad or m]
+    offset: float  # analytic value - sign * qpos [rad or m]
+    sign: int = 1  # analytic value = sign * qpos + offset
 
 
 @dataclass(frozen=True)
 class Loop:
-    """One loop of the chain, cut open at an analytic point and closed by a site-form
-    `<equality><connect site1=... site2=...>`: the two sites are the two sides of the cut."""
+    """One loop of the chain, cut open at an analytic point and closed by a
+    `<equality><connect>`: the two sites are the two sides of the cut. For a site-form
+    connect they are its site1 and site2; for a body-form connect (body1, body2, anchor)
+    they are sites on body1 and body2 at the connect point (`mjcf.recognise` adds them)."""
 
     equality: str  # name of the connect equality
     point: str  # the analytic point (a key of chain.points()) where the loop is cut
