@@ -108,12 +108,18 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
     return int(mujoco.mj_name2id(model, obj, name))
 
 
-def validate(model: mujoco.MjModel, *, path: str | os.PathLike[str] = "<model>") -> LoadedModel:
-    """Read the metadata of a compiled model and check it against the model and against
-    the chain it declares; MetadataError naming the first disagreement."""
+def validate(
+    model: mujoco.MjModel,
+    *,
+    path: str | os.PathLike[str] = "<model>",
+    metadata: ModelMetadata | None = None,
+) -> LoadedModel:
+    """Read the metadata of a compiled model (or take `metadata`, e.g. one chain's from
+    `mjcf.recognise`) and check it against the model and against the chain it declares;
+    MetadataError naming the first disagreement."""
     where = f" in {str(path)!r}"
     try:
-        md = read_metadata(model)
+        md = read_metadata(model) if metadata is None else metadata
     except MetadataError as exc:
         raise MetadataError(f"{str(path)!r}: {exc}") from exc
     chain = _check_chain(md, where)
@@ -224,14 +230,15 @@ def _check_names(model: mujoco.MjModel, md: ModelMetadata, chain: Chain[Any], wh
             )
         pair = {int(model.eq_obj1id[eq]), int(model.eq_obj2id[eq])}
         want = {_id(model, SITE, lp.site1), _id(model, SITE, lp.site2)}
-        if (
-            int(model.eq_type[eq]) != int(mujoco.mjtEq.mjEQ_CONNECT)
-            or int(model.eq_objtype[eq]) != int(SITE)
-            or pair != want
-        ):
+        if int(model.eq_objtype[eq]) == int(mujoco.mjtObj.mjOBJ_BODY):
+            # Body form: the metadata's sites stand for its two points, one on each body.
+            pair = {int(model.eq_obj1id[eq]), max(int(model.eq_obj2id[eq]), 0)}
+            want = {int(model.site_bodyid[i]) for i in want}
+        if int(model.eq_type[eq]) != int(mujoco.mjtEq.mjEQ_CONNECT) or pair != want:
             raise MetadataError(
-                f"equality {lp.equality!r}{where} must be a site-form <connect site1="
-                f"{lp.site1!r} site2={lp.site2!r}> as its metadata says"
+                f"equality {lp.equality!r}{where} must be a <connect site1={lp.site1!r} "
+                f"site2={lp.site2!r}> as its metadata says (or a body-form connect between "
+                f"those sites' bodies)"
             )
     _check_actuator(model, md, where)
 

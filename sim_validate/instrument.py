@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from mjcf.recognise import loop_site_names
 from sim_validate.errors import ClosureError
 from sim_validate.trace import FloatArray
 
@@ -65,8 +66,12 @@ def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
         loop_sites = {
             name
             for eq in spec.equalities
-            if eq.type == mujoco.mjtEq.mjEQ_CONNECT and eq.objtype == mujoco.mjtObj.mjOBJ_SITE
-            for name in (eq.name1, eq.name2)
+            if eq.type == mujoco.mjtEq.mjEQ_CONNECT
+            for name in (
+                (eq.name1, eq.name2)
+                if eq.objtype == mujoco.mjtObj.mjOBJ_SITE
+                else loop_site_names(eq.name)
+            )
         }
         site_names = tuple(s.name for s in spec.sites if s.name in loop_sites)
         body_names = ()
@@ -90,13 +95,18 @@ def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
         if model.eq_type[k] != mujoco.mjtEq.mjEQ_CONNECT:
             continue
         if model.eq_objtype[k] != mujoco.mjtObj.mjOBJ_SITE:
+            # Body form: measurable through the two sites mjcf.recognise adds at its points.
             eq = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, k) or f"#{k}"
-            raise ClosureError(
-                f"equality '{eq}' closes a loop with the body/anchor form of <connect>, which "
-                f"assumes the loop is closed wherever qpos0 puts it; write it as "
-                f'<connect site1="..." site2="..."/> naming the two points that coincide'
-            )
-        a = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj1id[k]))
-        b = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj2id[k]))
+            a, b = loop_site_names(eq)
+            if a not in site_names or b not in site_names:
+                raise ClosureError(
+                    f"equality '{eq}' closes a loop with the body/anchor form of <connect>, "
+                    f"which assumes the loop is closed wherever qpos0 puts it; write it as "
+                    f'<connect site1="..." site2="..."/> naming the two points that coincide, '
+                    f"or annotate the model (sim-validate annotate), which adds those sites"
+                )
+        else:
+            a = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj1id[k]))
+            b = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj2id[k]))
         connects.append((site_names.index(a), site_names.index(b)))
     return Instrumented(model, site_names, body_names, tuple(connects))

@@ -1,0 +1,319 @@
+"""Recognise the closed chains of a model the suite did not build, from the model alone.
+
+`recognise(spec)` compiles a copy of the spec and, for every active loop-closing
+`<connect>` (site form or body/anchor form), follows the tree path between its two
+bodies (`mjcf.tree`); loops sharing a joint form one chain. Each chain's kind comes from
+its topology and its parameters from its anchors, axes and connect points at qpos0
+(`mjcf.classify`), measured in the chain's own plane in its ground's frame (the ground is
+the loops' common ancestor and may itself move: the boom is the ground of the arm's
+chain). The result carries, per chain, a `ModelMetadata` exactly like the builder's, and
+the copy of the spec with the sites the metadata names (a body-form connect gets one site
+on each of its bodies at the connect point; each joint-anchor point a site on the joint's
+parent body), so the rest of the suite treats every loop as a site-form one.
+
+A loop that is none of the known chains is reported in `unrecognised` with what was
+found; joints in no loop and not welded away are the model's free inputs. The mobility
+(nv - rank of the equality Jacobian at qpos0) is checked against the sum of the chains'
+and free inputs' degrees of freedom.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from analytic.chain import Chain
+from analytic.kinds import parameter_units
+from mjcf.classify import Classified, classify, describe_loop
+from mjcf.constraints import mobility
+from mjcf.errors import ModelCompileError
+from mjcf.metadata import JointMap, Loop, ModelMetadata
+from mjcf.stroke import input_stroke
+from mjcf.tree import JOINT_DOFS, JOINT_TYPES, LoopPath, equality_bodies, loop_path, name_of, path_joints
+
+SITE_PREFIX = "sim_validate:"  # names of what recognise adds to a spec
+
+
+def loop_site_names(equality: str) -> tuple[str, str]:
+    """Names of the two sites added for a body-form connect named `equality`: on body1 and
+    on body2 at the connect point (the prefix keeps them from clashing with a model's)."""
+    return f"{SITE_PREFIX}loop:{equality}:1", f"{SITE_PREFIX}loop:{equality}:2"
+
+
+def point_site_name(chain: str, point: str) -> str:
+    """Name of the site added at analytic point `point` (a joint's anchor) of a chain."""
+    return f"{SITE_PREFIX}point:{chain}:{point}"
+
+
+@dataclass(frozen=True)
+class RecognisedChain:
+    """One chain found in the model."""
+
+    name: str  # readable: the body of the chain's primary output, e.g. "boom", "bucket"
+    kind: str  # analytic kind name, e.g. "cylinder-crank", "excavator"
+    ground: str  # the body the chain is grounded on (may move)
+    parameters: dict[str, float]  # measured in the chain's plane [m, rad]
+    metadata: ModelMetadata  # what the builder would write for it
+    chain: Chain[Any]  # the analytic chain of those parameters
+    loop_gap: float  # largest distance between a connect's two points at qpos0 [m]
+    branch_error: float  # distance of the measured points from the branch's [m]
+    findings: tuple[str, ...] = ()  # what is odd but not fatal (stroke clipped, no actuator)
+
+
+@dataclass(frozen=True)
+class FreeInput:
+    """A joint in no loop and not welded away (a cab's swing hinge)."""
+
+    joint: str
+    type: str  # "hinge", "slide", "ball", "free"
+    dofs: int
+    actuator: str  # "" when none drives it
+
+
+@dataclass(frozen=True)
+class UnrecognisedLoop:
+    """A loop the recogniser could not name, with what it found."""
+
+    equality: str
+    ground: str
+    found: str  # in words: the reason, the joint types and bodies on the path
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """Everything found in a model (see the module docstring)."""
+
+    spec: mujoco.MjSpec  # a copy of the input, with the sites the metadata names
+    model: mujoco.MjModel  # that copy compiled
+    chains: tuple[RecognisedChain, ...]
+    free_inputs: tuple[FreeInput, ...]
+    unrecognised: tuple[UnrecognisedLoop, ...]
+    welded: tuple[str, ...]  # joints a weld removes (a free base welded to the world)
+    mobility: int  # nv - rank of the equality Jacobian at qpos0
+    expected_mobility: int  # sum of the chains' (1 each) and the free inputs' dofs
+    findings: tuple[str, ...] = field(default=())
+
+    def chain(self, name: str) -> RecognisedChain:
+        """The chain called `name` (KeyError listing the names if none)."""
+        for c in self.chains:
+            if c.name == name:
+                return c
+        raise KeyError(f"no chain {name!r}; chains: {[c.name for c in self.chains]}")
+
+    def runs(self) -> list[tuple[str, mujoco.MjSpec, ModelMetadata, Chain[Any]]]:
+        """Per chain: (name, the spec with the added sites (a fresh copy each), its
+        metadata, its analytic chain), what a harness runs its verdicts on."""
+        return [(c.name, self.spec.copy(), c.metadata, c.chain) for c in self.chains]
+
+
+def _name_unnamed(spec: mujoco.MjSpec) -> None:
+    """Give every unnamed joint, body, equality and actuator of the copy a name (the
+    metadata refers to them by name); nothing in MJCF refers to an unnamed object."""
+    for what, items in (
+        ("joint", spec.joints),
+        ("body", spec.bodies),
+        ("equality", spec.equalities),
+        ("actuator", spec.actuators),
+    ):
+        for k, item in enumerate(items):
+            if not item.name and not (what == "body" and k == 0):
+                item.name = f"{SITE_PREFIX}{what}:{k}"
+
+
+def _compile(spec: mujoco.MjSpec, where: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise ModelCompileError(f"MuJoCo cannot compile {where}: {str(exc).strip()}") from exc
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _groups(paths: list[LoopPath]) -> list[list[LoopPath]]:
+    """Loops sharing a joint, together (connected components), in equality order."""
+    groups: list[list[LoopPath]] = []
+    for path in paths:
+        joined = [g for g in groups if any(set(path.joints()) & set(p.joints()) for p in g)]
+        merged = [path] + [p for g in joined for p in g]
+        groups = [g for g in groups if g not in joined] + [sorted(merged, key=lambda p: p.equality)]
+    return sorted(groups, key=lambda g: g[0].equality)
+
+
+def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
+    """Joint id -> the actuators with a joint transmission on it, in model order."""
+    out: dict[int, list[int]] = {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            out.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
+    return out
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _add_site(spec: mujoco.MjSpec, body: str, name: str, pos: Any) -> None:
+    if any(s.name == name for s in spec.sites):
+        return  # an annotated copy recognised again: the site is there already
+    spec.body(body).add_site(name=name, pos=[float(v) for v in pos], size=[0.01, 0.0, 0.0])
+
+
+def _local(data: mujoco.MjData, body: int, world: Any) -> Any:
+    return data.xmat[body].reshape(3, 3).T @ (np.asarray(world) - data.xpos[body])
+
+
+def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
+    """The chains, free inputs and unrecognised loops of `spec` (not modified: the
+    result's spec is a copy with the added sites). `path`: for messages. Raises
+    ModelCompileError if MuJoCo cannot compile the spec."""
+    spec = spec.copy()
+    _name_unnamed(spec)
+    model, data = _compile(spec, repr(path))
+    jname = lambda j: name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
+    bname = lambda b: name_of(model, mujoco.mjtObj.mjOBJ_BODY, b)  # noqa: E731
+    ename = lambda e: name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)  # noqa: E731
+    active = [e for e in range(model.neq) if model.eq_active0[e]]
+    connects = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_CONNECT)]
+    welds = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_WELD)]
+    findings = [
+        f"equality {ename(e)!r} ({mujoco.mjtEq(int(model.eq_type[e])).name}) is neither a "
+        f"connect nor a weld: not part of any chain, its rows count in the mobility"
+        for e in active
+        if e not in connects and e not in welds
+    ]
+    paths = [loop_path(model, data, e) for e in connects]
+    welded = sorted({j for e in welds for j in path_joints(model, *equality_bodies(model, e))})
+    acts = _actuators(model)
+    chains: list[tuple[Classified, list[LoopPath]]] = []
+    unrecognised = []
+    for group in _groups(paths):
+        found = classify(group, set(acts), model)
+        if isinstance(found, str):
+            words = "; ".join(describe_loop(p, jname, bname) for p in group)
+            for p in group:
+                unrecognised.append(
+                    UnrecognisedLoop(ename(p.equality), bname(p.ground), f"{found} ({words})")
+                )
+        else:
+            chains.append((found, group))
+    in_loops = {j for p in paths for j in p.joints()}
+    free = [
+        FreeInput(
+            jname(j),
+            JOINT_TYPES[int(model.jnt_type[j])],
+            JOINT_DOFS[JOINT_TYPES[int(model.jnt_type[j])]],
+            name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else "",
+        )
+        for j in range(model.njnt)
+        if j not in in_loops and j not in welded
+    ]
+    names: list[str] = []
+    recognised = []
+    for found, group in chains:
+        name = bname(int(model.jnt_bodyid[found.output_joint]))
+        while name in names:
+            name += "_"
+        names.append(name)
+        recognised.append(_metadata(spec, model, data, found, group, name, acts))
+    model, data = _compile(spec, repr(path) + " with the recognised sites")
+    mob, _ = mobility(model, data)
+    expected = len(recognised) + sum(f.dofs for f in free)
+    if unrecognised:
+        findings.append(
+            f"{len(unrecognised)} loop(s) not recognised: the expected mobility counts only "
+            f"the recognised chains"
+        )
+    if mob != expected and not unrecognised:
+        findings.append(
+            f"the model's mobility is {mob} (nv {model.nv} - rank of its equality rows), but "
+            f"its chains and free inputs add up to {expected}: a loop or weld is redundant "
+            f"or missing"
+        )
+    return Recognition(
+        spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
+        tuple(jname(j) for j in welded), int(mob), expected, tuple(findings),
+    )  # fmt: skip
+
+
+def _metadata(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    found: Classified,
+    group: list[LoopPath],
+    name: str,
+    acts: dict[int, list[int]],
+) -> RecognisedChain:
+    """The builder's metadata for a classified chain, adding the sites it names to `spec`."""
+    jname = lambda j: name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
+    bname = lambda b: name_of(model, mujoco.mjtObj.mjOBJ_BODY, b)  # noqa: E731
+    chain, branch, x0 = found.chain, found.branch, found.initial_input
+    pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
+    joints = []
+    for r in found.joints:
+        qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
+        value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
+        offset = value - r.sign * qpos0
+        if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            offset = _wrap(offset)
+        joints.append(JointMap(jname(r.joint), r.role, r.coordinate, r.relative_to, offset, r.sign))
+    loops, sites = [], {}
+    for p in group:
+        eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)
+        a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
+        if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
+            s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
+        else:  # body form: MuJoCo's own two anchors, each in its body's frame
+            s1, s2 = loop_site_names(eq)
+            _add_site(spec, bname(a), s1, model.eq_data[p.equality][0:3])
+            _add_site(spec, bname(max(b, 0)), s2, model.eq_data[p.equality][3:6])
+        point = found.cuts[p.equality]
+        loops.append(Loop(eq, point, s1, s2))
+        sites[point] = s1
+    for point, (joint, world) in found.points.items():
+        if joint >= 0 and point not in sites:
+            parent = int(model.body_parentid[model.jnt_bodyid[joint]])
+            site = point_site_name(name, point)
+            _add_site(spec, bname(parent), site, _local(data, parent, world))
+            sites[point] = site
+    if "out.O2" in sites or found.kind == "excavator":
+        sites.setdefault("out.O2", sites.get("R", ""))
+    inputs = jname(found.input_joint)
+    input_map = next(j for j in joints if j.joint == inputs)
+    on_input = acts.get(found.input_joint, [])
+    actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, on_input[0]) if on_input else ""
+    stroke, notes = input_stroke(model, found, input_map, on_input[0] if on_input else -1)
+    if not actuator:
+        notes.append(f"no actuator drives the input joint {inputs!r}")
+    outputs = [j.joint for j in joints if j.coordinate == chain.output_name]
+    outputs += [j.joint for j in joints if j.joint not in outputs and j.joint != inputs]
+    md = ModelMetadata(
+        kind=found.kind,
+        parameters=dict(found.parameters),
+        units=parameter_units(found.kind),
+        branch=branch,
+        joints=tuple(joints),
+        input_joint=inputs,
+        output_joints=tuple(outputs),
+        sites=sites,
+        actuator=actuator,
+        stroke=stroke,
+        initial_input=x0,
+        loops=tuple(loops),
+    )
+    return RecognisedChain(
+        name=name,
+        kind=found.kind,
+        ground=bname(found.ground),
+        parameters=dict(found.parameters),
+        metadata=md,
+        chain=chain,
+        loop_gap=max(p.gap for p in group),
+        branch_error=found.branch_error,
+        findings=tuple(notes),
+    )
