@@ -38,6 +38,11 @@ AXIS_TOL = 1e-6
 # more than this angle [rad] is bent, which the series chain cannot represent.
 BEND_TOL = 1e-6
 
+# The measured points of a recognised chain lie on its branch's analytic points to
+# round-off, or (site form, hand-written digits) to the loop's gap, ~1e-6 of its size; a
+# wrong branch or a chain the analytic form cannot hold is off by a link length.
+POINT_TOL = 1e-4  # relative to the chain's largest length
+
 # Coordinates of the links of each normalised cycle: links[i] between pins[i] and [i+1].
 LINK_COORDINATES = {
     "cylinder-crank": ("theta2", "theta4", "theta4"),  # [R, Q, S, P]: crank, piston, barrel
@@ -236,13 +241,29 @@ def classify(paths: list[LoopPath], actuated: set[int], model: Any) -> Classifie
         if isinstance(shape, str):
             return shape
         shapes.append(shape)
-    plane = _Plane(n)
-    if len(paths) == 1:
-        kind, cycle = shapes[0]
-        return _simple(kind, cycle, plane, model)
-    if len(paths) == 2:
-        return _series(shapes, plane, model)
-    return f"{len(paths)} loops sharing joints; the series known is two loops"
+    if len(paths) > 2:
+        return f"{len(paths)} loops sharing joints; the series known is two loops"
+    # Seen from the side the hinges point to first; a chain whose analytic description
+    # exists only mirrored (a four-bar crank below its ground line, which FourBar's one
+    # input interval does not cover) is seen from the other side.
+    tried: list[Classified | str] = []
+    for normal in (n, -n):
+        plane = _Plane(normal)
+        found = (
+            _simple(*shapes[0], plane, model) if len(paths) == 1 else _series(shapes, plane, model)
+        )
+        if isinstance(found, Classified):
+            scale = max(abs(v) for k, v in found.parameters.items() if k != "alpha")
+            if found.branch_error <= POINT_TOL * scale:
+                return found
+        tried.append(found)
+    if isinstance(tried[0], str):
+        return tried[0]
+    best = min((t for t in tried if isinstance(t, Classified)), key=lambda t: t.branch_error)
+    return (
+        f"a {best.kind} {best.parameters} whose points match neither branch (nearest "
+        f"{best.branch_error:.3g} m off) seen from either side"
+    )
 
 
 def _finish(
