@@ -260,9 +260,11 @@ def classify(paths: list[LoopPath], actuated: set[int], model: Any) -> Classifie
     if isinstance(tried[0], str):
         return tried[0]
     best = min((t for t in tried if isinstance(t, Classified)), key=lambda t: t.branch_error)
+    gap = max(p.gap for p in paths)
     return (
         f"a {best.kind} {best.parameters} whose points match neither branch (nearest "
         f"{best.branch_error:.3g} m off) seen from either side"
+        + (f"; its loop is open by {gap:.3g} m at qpos0" if gap > POINT_TOL * 1e-3 else "")
     )
 
 

@@ -161,6 +161,48 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
+def _add_annotate(sub: argparse._SubParsersAction[_Parser]) -> None:
+    annotate = sub.add_parser(
+        "annotate",
+        help="recognise the chains of a model written without the suite's metadata and "
+        "write a copy that carries it",
+        epilog="example:\n  sim-validate annotate my_excavator.xml -o my_excavator.annotated.xml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    annotate.add_argument("model", metavar="MODEL.xml", help="the model file to recognise")
+    annotate.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT.xml", help="the copy to write"
+    )
+    annotate.add_argument("--force", action="store_true", help="overwrite OUT.xml if it exists")
+    annotate.add_argument("--json", action="store_true", help="print what was found as JSON")
+
+
+def _cmd_annotate(args: argparse.Namespace) -> int:
+    """Recognise, refuse (exit 2) a model with a loop it cannot name, else write the copy."""
+    import json
+
+    from mjcf.annotate import annotate, describe, recognition_json
+    from mjcf.loader import load_spec
+    from mjcf.recognise import recognise
+    from sim_validate.errors import UsageError
+
+    out: Path = args.output
+    if out.is_dir():
+        raise UsageError(f"'{out}' is a directory; give -o the model FILE to write in it")
+    if out.exists() and (not args.force or out.resolve() == Path(args.model).resolve()):
+        raise UsageError(f"'{out}' exists; choose another -o FILE or pass --force to overwrite it")
+    rec = recognise(load_spec(args.model), path=args.model)
+    if rec.unrecognised or not rec.chains:
+        found = describe(rec).replace("\n", "; ")
+        raise UsageError(f"{args.model}: not annotated, not every loop is a known chain: {found}")
+    _, written = annotate(args.model, out)
+    if args.json:
+        print(json.dumps({**recognition_json(rec), "written": str(written)}, indent=2))
+    else:
+        print(f"{args.model}: {describe(rec)}\nwrote {written}")
+    return EXIT_PASSED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sim-validate",
@@ -200,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_options(check)
     add_new_parser(sub)
     _add_sweep_and_bench(sub)
+    _add_annotate(sub)
     return parser
 
 
@@ -231,6 +274,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return run_command(args)
         if args.command == "check":
             return check_command(args)
+        if args.command == "annotate":
+            return _cmd_annotate(args)
         if args.command == "sweep":
             from sim_validate.sweep import command as sweep_command
 
