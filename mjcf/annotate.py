@@ -84,8 +84,7 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
             for f in rec.free_inputs
         ],
         "unrecognised": [
-            {"equality": u.equality, "ground": u.ground, "found": u.found}
-            for u in rec.unrecognised
+            {"equality": u.equality, "ground": u.ground, "found": u.found} for u in rec.unrecognised
         ],
         "welded": list(rec.welded),
         "mobility": rec.mobility,
@@ -146,7 +145,9 @@ def compare_metadata(
     return out
 
 
-def compare_declared(rec: Recognition, model: mujoco.MjModel, *, tol: float = GEOMETRY_TOL) -> list[str]:
+def compare_declared(
+    rec: Recognition, model: mujoco.MjModel, *, tol: float = GEOMETRY_TOL
+) -> list[str]:
     """Differences between the metadata `model` declares (if any; none is no difference)
     and what `rec` found in it, each prefixed with the chain's name. A declared chain is
     matched to the found chain driven by the same input joint."""

@@ -37,9 +37,10 @@ import mujoco
 import numpy as np
 
 from mjcf.errors import MetadataError, names_list
+from mjcf.field_reader import PREFIX as PREFIX
+from mjcf.field_reader import FieldReader
 from mjcf.metadata import JointMap, Loop, ModelMetadata
 
-PREFIX = "sim_validate:"
 SCHEMA_VERSION = 1
 
 # Fields every model must carry: (name, what it holds). Per-item families follow.
@@ -165,77 +166,6 @@ def _fields(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[str, str
     return numerics, texts
 
 
-class _Reader:
-    """Typed access to the fields, each error naming the field, what was found and what is
-    required."""
-
-    def __init__(self, numerics: dict[str, np.ndarray], texts: dict[str, str]) -> None:
-        self.numerics = numerics
-        self.texts = texts
-
-    def _missing(self, name: str, kind: str, need: str) -> MetadataError:
-        if kind == "numeric" and name in self.texts:
-            found = f"a <text> {self.texts[name]!r}"
-        elif kind == "text" and name in self.numerics:
-            found = f"a <numeric> {self.numerics[name].tolist()}"
-        else:
-            return MetadataError(
-                f"metadata field {PREFIX}{name} is missing; add <{kind} "
-                f'name="{PREFIX}{name}" .../> holding {need}'
-            )
-        return MetadataError(
-            f"metadata field {PREFIX}{name} must be a <{kind}> holding {need}, found {found}"
-        )
-
-    def numeric(self, name: str, size: int | tuple[int, ...], need: str) -> np.ndarray:
-        if name not in self.numerics:
-            raise self._missing(name, "numeric", need)
-        value = self.numerics[name]
-        sizes = (size,) if isinstance(size, int) else size
-        if value.size not in sizes:
-            raise MetadataError(
-                f"metadata field {PREFIX}{name} must hold {' or '.join(map(str, sizes))} "
-                f"value(s) ({need}), found {value.size}: {value.tolist()}"
-            )
-        if not np.all(np.isfinite(value)):
-            raise MetadataError(
-                f"metadata field {PREFIX}{name} must be finite ({need}), found {value.tolist()}"
-            )
-        return value
-
-    def scalar(self, name: str, need: str) -> float:
-        return float(self.numeric(name, 1, need)[0])
-
-    def text(self, name: str, need: str) -> str:
-        if name not in self.texts:
-            raise self._missing(name, "text", need)
-        return self.texts[name].strip()
-
-    def pairs(
-        self, name: str, keys: tuple[str, ...], need: str, optional: tuple[str, ...] = ()
-    ) -> dict[str, str]:
-        """A text field of `key=value` words with exactly `keys` (and any of `optional`)."""
-        raw = self.text(name, need)
-        out: dict[str, str] = {}
-        for word in raw.split():
-            key, eq, value = word.partition("=")
-            if not eq or key not in keys + optional or key in out:
-                break
-            out[key] = value
-        else:
-            if set(out) - set(optional) == set(keys):
-                return out
-        raise MetadataError(
-            f"metadata field {PREFIX}{name} must read {need}, found {raw!r}; "
-            f"it needs each of {', '.join(k + '=' for k in keys)} exactly once"
-        )
-
-    def family(self, prefix: str) -> list[str]:
-        """Item names of a family (`parameter:`...), in model order, numerics then texts."""
-        seen = [n for n in [*self.numerics, *self.texts] if n.startswith(prefix)]
-        return list(dict.fromkeys(n[len(prefix) :] for n in seen))
-
-
 def _branch(value: np.ndarray) -> Any:
     bad = [v for v in value.tolist() if v not in (1.0, -1.0)]
     if bad:
@@ -264,26 +194,29 @@ def has_metadata(model: mujoco.MjModel) -> bool:
     return bool(numerics or texts)
 
 
-def _split_chains(
-    numerics: dict[str, np.ndarray], texts: dict[str, str]
-) -> dict[str, tuple[dict[str, np.ndarray], dict[str, str]]]:
+Fields = tuple[dict[str, np.ndarray], dict[str, str]]
+
+
+def _split_chains(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> dict[str, Fields]:
     """The fields by chain: "" for the single-chain layout, else each chain's fields with
-    `chain:NAME:` stripped (the schema field shared by all)."""
-    out: dict[str, tuple[dict[str, np.ndarray], dict[str, str]]] = {}
-    for fields, pos in ((numerics, 0), (texts, 1)):
-        for name, value in fields.items():
-            chain, rest = "", name
-            if name.startswith(CHAIN_PREFIX):
-                chain, _, rest = name[len(CHAIN_PREFIX) :].partition(":")
-            elif name == "schema":
-                continue
-            out.setdefault(chain, ({}, {}))[pos][rest] = value  # type: ignore[index]
-    if "schema" in numerics:
-        for group in out.values():
-            group[0]["schema"] = numerics["schema"]
-    if "schema" in texts:
-        for group in out.values():
-            group[1]["schema"] = texts["schema"]
+    `chain:NAME:` stripped; the schema field goes to every chain."""
+
+    def split(name: str) -> tuple[str, str]:
+        if name.startswith(CHAIN_PREFIX):
+            chain, _, rest = name[len(CHAIN_PREFIX) :].partition(":")
+            return chain, rest
+        return "", name
+
+    chains = {split(n)[0] for n in [*numerics, *texts] if n != "schema"}
+    if not chains:  # the schema alone: read as one chain, so the missing fields are named
+        return {"": (numerics, texts)}
+    out: dict[str, Fields] = {c: ({}, {}) for c in chains}
+    for name, value in numerics.items():
+        for chain in chains if name == "schema" else [split(name)[0]]:
+            out[chain][0][split(name)[1]] = value
+    for name, text in texts.items():
+        for chain in chains if name == "schema" else [split(name)[0]]:
+            out[chain][1][split(name)[1]] = text
     return out
 
 
@@ -333,7 +266,7 @@ def read_metadata(model: mujoco.MjModel) -> ModelMetadata:
 def _read_one(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> ModelMetadata:
     """One chain's metadata from its fields (prefixes stripped)."""
     _check_known(numerics, texts)
-    r = _Reader(numerics, texts)
+    r = FieldReader(numerics, texts)
     version = r.scalar("schema", f"[{SCHEMA_VERSION}]")
     if version != SCHEMA_VERSION:
         raise MetadataError(

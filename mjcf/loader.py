@@ -236,9 +236,9 @@ def _check_names(model: mujoco.MjModel, md: ModelMetadata, chain: Chain[Any], wh
             want = {int(model.site_bodyid[i]) for i in want}
         if int(model.eq_type[eq]) != int(mujoco.mjtEq.mjEQ_CONNECT) or pair != want:
             raise MetadataError(
-                f"equality {lp.equality!r}{where} must be a <connect site1={lp.site1!r} "
-                f"site2={lp.site2!r}> as its metadata says (or a body-form connect between "
-                f"those sites' bodies)"
+                f"equality {lp.equality!r}{where} must be a site-form <connect site1="
+                f"{lp.site1!r} site2={lp.site2!r}> as its metadata says (or a body-form "
+                f"connect between those sites' bodies)"
             )
     _check_actuator(model, md, where)
 

@@ -19,6 +19,7 @@ and free inputs' degrees of freedom.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,12 +29,21 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.kinds import parameter_units
-from mjcf.classify import Classified, classify, describe_loop
+from mjcf.classify import classify, describe_loop
 from mjcf.constraints import mobility
 from mjcf.errors import ModelCompileError
+from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.stroke import input_stroke
-from mjcf.tree import JOINT_DOFS, JOINT_TYPES, LoopPath, equality_bodies, loop_path, name_of, path_joints
+from mjcf.tree import (
+    JOINT_DOFS,
+    JOINT_TYPES,
+    LoopPath,
+    equality_bodies,
+    loop_path,
+    name_of,
+    path_joints,
+)
 
 SITE_PREFIX = "sim_validate:"  # names of what recognise adds to a spec
 
@@ -174,9 +184,9 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     spec = spec.copy()
     _name_unnamed(spec)
     model, data = _compile(spec, repr(path))
-    jname = lambda j: name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
-    bname = lambda b: name_of(model, mujoco.mjtObj.mjOBJ_BODY, b)  # noqa: E731
-    ename = lambda e: name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)  # noqa: E731
+    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
+    bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
     active = [e for e in range(model.neq) if model.eq_active0[e]]
     connects = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_CONNECT)]
     welds = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_WELD)]
@@ -250,8 +260,8 @@ def _metadata(
     acts: dict[int, list[int]],
 ) -> RecognisedChain:
     """The builder's metadata for a classified chain, adding the sites it names to `spec`."""
-    jname = lambda j: name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
-    bname = lambda b: name_of(model, mujoco.mjtObj.mjOBJ_BODY, b)  # noqa: E731
+    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
+    bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     chain, branch, x0 = found.chain, found.branch, found.initial_input
     pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
     joints = []

@@ -24,7 +24,9 @@ from mjcf.metadata import JointMap
 POSITION_LIKE_TOL = 1e-9
 
 
-def _qpos_range(model: mujoco.MjModel, act: int, joint: int) -> tuple[tuple[float, float], str] | None:
+def _qpos_range(
+    model: mujoco.MjModel, act: int, joint: int
+) -> tuple[tuple[float, float], str] | None:
     if act >= 0:
         gear = float(model.actuator_gear[act, 0]) or 1.0
         kp, bias = float(model.actuator_gainprm[act, 0]), float(model.actuator_biasprm[act, 1])
@@ -32,10 +34,20 @@ def _qpos_range(model: mujoco.MjModel, act: int, joint: int) -> tuple[tuple[floa
         position = affine and kp != 0 and abs(kp + bias) <= POSITION_LIKE_TOL * abs(kp)
         dyn = int(model.actuator_dyntype[act])
         lo, hi = (float(v) for v in model.actuator_ctrlrange[act])
-        if position and dyn == int(mujoco.mjtDyn.mjDYN_NONE) and model.actuator_ctrllimited[act] and lo < hi:
+        if (
+            position
+            and dyn == int(mujoco.mjtDyn.mjDYN_NONE)
+            and model.actuator_ctrllimited[act]
+            and lo < hi
+        ):
             return (lo / gear, hi / gear), "the actuator's ctrlrange"
         lo, hi = (float(v) for v in model.actuator_actrange[act])
-        if position and dyn == int(mujoco.mjtDyn.mjDYN_INTEGRATOR) and model.actuator_actlimited[act] and lo < hi:
+        if (
+            position
+            and dyn == int(mujoco.mjtDyn.mjDYN_INTEGRATOR)
+            and model.actuator_actlimited[act]
+            and lo < hi
+        ):
             return (lo / gear, hi / gear), "the actuator's actrange"
     lo, hi = (float(v) for v in model.jnt_range[joint])
     if model.jnt_limited[joint] and lo < hi:

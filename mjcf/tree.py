@@ -9,7 +9,7 @@ pin (the cut). Everything here is read at qpos0 (`mj_forward` on fresh data).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -59,7 +59,12 @@ def body_joints(model: mujoco.MjModel, body: int) -> list[int]:
 def path_joints(model: mujoco.MjModel, a: int, b: int) -> list[int]:
     """Every joint on the tree path between bodies a and b."""
     top = common_ancestor(model, a, b)
-    return [j for side in (a, b) for body in path_down(model, top, side) for j in body_joints(model, body)]
+    return [
+        j
+        for side in (a, b)
+        for body in path_down(model, top, side)
+        for j in body_joints(model, body)
+    ]
 
 
 def equality_bodies(model: mujoco.MjModel, eq: int) -> tuple[int, int]:
@@ -110,7 +115,9 @@ class LoopPath:
         return [p.joint for p in self.pins if p.joint >= 0]
 
 
-def connect_points(model: mujoco.MjModel, data: mujoco.MjData, eq: int) -> tuple[FloatArray, FloatArray]:
+def connect_points(
+    model: mujoco.MjModel, data: mujoco.MjData, eq: int
+) -> tuple[FloatArray, FloatArray]:
     """World points of a connect's two sides at the pose in `data`: its two sites, or (body
     form) the anchor on body1 and MuJoCo's own matching point on body2 (eq_data[3:6], in
     body2's frame, computed by the compiler at qpos0)."""
@@ -173,3 +180,21 @@ def loop_path(model: mujoco.MjModel, data: mujoco.MjData, eq: int) -> LoopPath:
         gap=float(np.linalg.norm(p1 - p2)),
         multi_joint_bodies=tuple(multi),
     )
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """A loop's pins in cycle order from the ground, normalised for its kind."""
+
+    pins: tuple[Pin, ...]
+    links: tuple[frozenset[int], ...]
+    path: LoopPath
+
+    def reversed(self) -> Cycle:
+        pins = tuple(replace(p, before=p.after, after=p.before) for p in reversed(self.pins))
+        return Cycle(pins, tuple(reversed(self.links)), self.path)
+
+    def link_of(self, body: int) -> int:
+        if body in self.path.ground_link:
+            return -1
+        return next(i for i, link in enumerate(self.links) if body in link)

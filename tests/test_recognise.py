@@ -39,7 +39,9 @@ def strip_and_rename(text: str) -> tuple[str, dict[str, str]]:
 
 
 @pytest.fixture
-def stripped(tmp_path: Path, bundled_texts: dict[str, str]) -> dict[str, tuple[Path, dict[str, str]]]:
+def stripped(
+    tmp_path: Path, bundled_texts: dict[str, str]
+) -> dict[str, tuple[Path, dict[str, str]]]:
     out = {}
     for name, text in bundled_texts.items():
         new, renamed = strip_and_rename(text)
@@ -58,7 +60,9 @@ def test_bundled_without_metadata_is_recognised_as_declared(
     name: str, stripped: dict[str, tuple[Path, dict[str, str]]], bundled_texts: dict[str, str]
 ) -> None:
     path, renamed = stripped[name]
-    declared = load_model(Path(__file__).parents[1] / "mjcf" / f"{name.replace('-', '_')}.xml").metadata
+    declared = load_model(
+        Path(__file__).parents[1] / "mjcf" / f"{name.replace('-', '_')}.xml"
+    ).metadata
     rec = recognise(mujoco.MjSpec.from_file(str(path)), path=str(path))
     assert rec.unrecognised == () and rec.free_inputs == ()
     assert (rec.mobility, rec.expected_mobility) == (1, 1)
@@ -163,7 +167,9 @@ def test_reversed_hinge_axis_is_recorded_as_sign_minus_one(
     pose_qpos close the loop (so sign is honoured)."""
     path, renamed = stripped["four-bar"]
     coupler = renamed["coupler_hinge"]
-    text = path.read_text().replace(f'name="{coupler}" class="hinge"', f'name="{coupler}" class="hinge" axis="0 1 0"')
+    text = path.read_text().replace(
+        f'name="{coupler}" class="hinge"', f'name="{coupler}" class="hinge" axis="0 1 0"'
+    )
     assert 'axis="0 1 0"' in text
     spec = mujoco.MjSpec.from_string(text)
     rec = recognise(spec)
@@ -191,7 +197,8 @@ def _body_form(text: str) -> str:
     assert pos
     return re.sub(
         r'<connect name="loop_Q" class="loop" site1="Q_crank" site2="Q_piston"/>',
-        f'<connect name="loop_Q" class="loop" body1="crank" body2="piston" anchor="{pos.group(1)}"/>',
+        f'<connect name="loop_Q" class="loop" body1="crank" body2="piston" '
+        f'anchor="{pos.group(1)}"/>',
         re.sub(r"\n *<custom>.*?</custom>", "", text, flags=re.S),
     )
 
@@ -213,12 +220,12 @@ def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str,
     assert len(inst.connects) == 1
 
 
-FIVE_BAR = """<mujoco><default><geom type="capsule"/></default><worldbody>
-  <body name="a"><joint name="ja" axis="0 1 0"/><geom size=".05" fromto="0 0 0 .3 0 0"/>
-   <body name="b" pos=".3 0 0"><joint name="jb" axis="0 1 0"/><geom size=".05" fromto="0 0 0 0 0 .4"/>
+FIVE_BAR = """<mujoco><default><geom type="capsule" size=".05"/></default><worldbody>
+  <body name="a"><joint name="ja" axis="0 1 0"/><geom fromto="0 0 0 .3 0 0"/>
+   <body name="b" pos=".3 0 0"><joint name="jb" axis="0 1 0"/><geom fromto="0 0 0 0 0 .4"/>
     <site name="s1" pos="0 0 .4"/></body></body>
-  <body name="c" pos=".6 0 0"><joint name="jc" axis="0 1 0"/><geom size=".05" fromto="0 0 0 0 0 .2"/>
-   <body name="d" pos="0 0 .2"><joint name="jd" axis="0 1 0"/><geom size=".05" fromto="0 0 0 -.3 0 .2"/>
+  <body name="c" pos=".6 0 0"><joint name="jc" axis="0 1 0"/><geom fromto="0 0 0 0 0 .2"/>
+   <body name="d" pos="0 0 .2"><joint name="jd" axis="0 1 0"/><geom fromto="0 0 0 -.3 0 .2"/>
     <site name="s2" pos="-.3 0 .2"/></body></body>
  </worldbody><equality><connect name="close" site1="s1" site2="s2"/></equality>
  <actuator><motor joint="ja"/></actuator></mujoco>"""
@@ -277,7 +284,11 @@ def test_sign_is_written_only_when_negative(bundled_texts: dict[str, str]) -> No
     assert read_metadata(spec.compile()) == flipped
 
 
-def test_cli_annotate(tmp_path: Path, stripped: dict[str, tuple[Path, dict[str, str]]], capfd: pytest.CaptureFixture[str]) -> None:
+def test_cli_annotate(
+    tmp_path: Path,
+    stripped: dict[str, tuple[Path, dict[str, str]]],
+    capfd: pytest.CaptureFixture[str],
+) -> None:
     path, _ = stripped["excavator"]
     out = tmp_path / "out.xml"
     result = run_main(["annotate", str(path), "-o", str(out)], capfd)

@@ -36,7 +36,9 @@ X = np.array([1.0, 0.0, 0.0])
 Y = np.array([0.0, 1.0, 0.0])
 
 
-def cylinder_crank(r: np.ndarray, p: np.ndarray, q: np.ndarray, axis: np.ndarray, n: np.ndarray) -> dict[str, float]:
+def cylinder_crank(
+    r: np.ndarray, p: np.ndarray, q: np.ndarray, axis: np.ndarray, n: np.ndarray
+) -> dict[str, float]:
     """l1 = |RP|, l2 = |RQ|, u the slide axis pointing from P's side to Q, e = (Q - P) .
     (u x n) (u turned -90 deg about the plane normal n), s = (Q - P) . u."""
     u = axis if (q - p) @ axis > 0 else -axis
@@ -110,7 +112,9 @@ def test_three_chains_and_the_cab_hinge(found: Recognition) -> None:
 @pytest.mark.parametrize(
     ("name", "hand"), [("boom", hand_boom), ("arm", hand_arm), ("bucket", hand_bucket)]
 )
-def test_parameters_equal_those_measured_by_hand(found: Recognition, name: str, hand: object) -> None:
+def test_parameters_equal_those_measured_by_hand(
+    found: Recognition, name: str, hand: object
+) -> None:
     expected = hand()  # type: ignore[operator]
     chain = found.chain(name)
     s0 = expected.pop("s")
@@ -123,7 +127,11 @@ def test_parameters_equal_those_measured_by_hand(found: Recognition, name: str, 
 def test_strokes_come_from_the_slide_ranges_with_their_sign(found: Recognition) -> None:
     """boom and bucket slides run with s; the arm's axis is reversed: sign -1, so its range
     [-0.2, 0.35] is s0 + [-0.35, 0.2]."""
-    for name, lo, hi, sign in (("boom", -0.25, 0.4, 1), ("arm", -0.35, 0.2, -1), ("bucket", -0.1, 0.25, 1)):
+    for name, lo, hi, sign in (
+        ("boom", -0.25, 0.4, 1),
+        ("arm", -0.35, 0.2, -1),
+        ("bucket", -0.1, 0.25, 1),
+    ):
         md = found.chain(name).metadata
         x0 = md.initial_input
         assert md.joint(md.input_joint).sign == sign
