@@ -192,8 +192,13 @@ def _cmd_annotate(args: argparse.Namespace) -> int:
     if out.exists() and (not args.force or out.resolve() == Path(args.model).resolve()):
         raise UsageError(f"'{out}' exists; choose another -o FILE or pass --force to overwrite it")
     rec = recognise(load_spec(args.model), path=args.model)
-    if rec.unrecognised or not rec.chains:
-        found = describe(rec).replace("\n", "; ")
+    found = describe(rec).replace("\n", "; ")
+    if not rec.chains and not rec.unrecognised:
+        raise UsageError(
+            f"{args.model}: not annotated, no loop is closed by an active <connect> (a "
+            f"transmission such as an actuator's slider-crank is no loop): {found}"
+        )
+    if rec.unrecognised:
         raise UsageError(f"{args.model}: not annotated, not every loop is a known chain: {found}")
     _, written = annotate(args.model, out)
     if args.json:

@@ -303,3 +303,73 @@ def test_cli_annotate(
     refused = run_main(["annotate", str(bad), "-o", str(tmp_path / "x.xml")], capfd)
     assert refused.returncode == 2 and "not recognised" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.xml").exists()
+
+
+LINKAGE = """<mujoco>
+  <worldbody>
+    <body name="crank" euler="0 -60 0">
+      <joint name="crank_pin" axis="0 1 0"/>
+      <geom type="capsule" size="0.01" fromto="0 0 0 0.2 0 0"/>
+      <body name="coupler" pos="0.2 0 0" euler="0 41.624 0">
+        <joint name="coupler_pin" axis="0 1 0"/>
+        <geom type="capsule" size="0.01" fromto="0 0 0 0.6 0 0"/>
+        <site name="coupler_end" pos="0.6 0 0"/>
+      </body>
+    </body>
+    <body name="rocker" pos="0.5 0 0" euler="0 -64.9435 0">
+      <joint name="rocker_pin" axis="0 1 0"/>
+      <geom type="capsule" size="0.01" fromto="0 0 0 0.4 0 0"/>
+      <geom type="mesh" mesh="tet"/>
+      <site name="rocker_end" pos="0.4 0 0"/>
+    </body>
+  </worldbody>
+  <equality><connect name="pin_b" site1="coupler_end" site2="rocker_end"/></equality>
+</mujoco>
+"""
+MAIN = """<mujoco model="four-bar-by-hand">
+  <compiler angle="degree" meshdir="assets"/>
+  <asset><mesh name="tet" file="tet.stl"/></asset>
+  <include file="parts/linkage.xml"/>
+  <actuator><motor name="crank_motor" joint="crank_pin"/></actuator>
+</mujoco>
+"""
+
+
+def _tetrahedron_stl(path: Path) -> None:
+    """A binary STL of a small tetrahedron (4 facets)."""
+    import struct
+
+    v = [(0, 0, 0), (0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)]
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    data = b"\0" * 80 + struct.pack("<I", len(faces))
+    for f in faces:
+        data += struct.pack("<12fH", 0, 0, 0, *(c for i in f for c in v[i]), 0)
+    path.write_bytes(data)
+
+
+def test_hand_written_site_form_with_include_and_mesh_file(tmp_path: Path) -> None:
+    """Angles to 4 decimals of a degree open the site-form loop by ~3e-7 m at qpos0: the
+    four-bar is recognised all the same (its lengths are exact in each link's frame), and
+    the annotated copy, written in another directory, still finds its mesh (meshdir
+    rewritten) and carries the included bodies (the include is merged)."""
+    src = tmp_path / "src"
+    (src / "parts").mkdir(parents=True)
+    (src / "assets").mkdir()
+    (src / "parts" / "linkage.xml").write_text(LINKAGE)
+    (src / "main.xml").write_text(MAIN)
+    _tetrahedron_stl(src / "assets" / "tet.stl")
+    out = tmp_path / "elsewhere" / "annotated.xml"
+    out.parent.mkdir()
+    rec, _ = annotate(src / "main.xml", out)
+    (chain,) = rec.chains
+    assert chain.kind == "four-bar" and chain.name == "rocker"
+    for key, value in {"l1": 0.5, "l2": 0.2, "l3": 0.6, "l4": 0.4}.items():
+        assert abs(chain.parameters[key] - value) <= 1e-12, key
+    assert 1e-8 < chain.loop_gap < 1e-6
+    # Seen along the hinge axes (+y) the crank, 60 deg above x in the x-z plane, is at
+    # -60 deg: the recognised chain is the mirror of the builder's view, signs +1.
+    assert abs(chain.metadata.initial_input + np.radians(60)) <= 1e-12
+    assert {j.sign for j in chain.metadata.joints} == {1}
+    copy = mujoco.MjModel.from_xml_path(str(out))
+    assert copy.nmesh == 1 and copy.nbody == rec.model.nbody
+    assert read_metadata(copy) == chain.metadata
