@@ -121,13 +121,14 @@ class Recognition:
 
 
 def _name_unnamed(spec: mujoco.MjSpec) -> None:
-    """Give every unnamed joint, body, equality and actuator of the copy a name (the
+    """Give every unnamed joint, body, equality, actuator and site of the copy a name (the
     metadata refers to them by name); nothing in MJCF refers to an unnamed object."""
     for what, items in (
         ("joint", spec.joints),
         ("body", spec.bodies),
         ("equality", spec.equalities),
         ("actuator", spec.actuators),
+        ("site", spec.sites),
     ):
         for k, item in enumerate(items):
             if not item.name and not (what == "body" and k == 0):
@@ -291,8 +292,8 @@ def _metadata(
             site = point_site_name(name, point)
             _add_site(spec, bname(parent), site, _local(data, parent, world))
             sites[point] = site
-    if "out.O2" in sites or found.kind == "excavator":
-        sites.setdefault("out.O2", sites.get("R", ""))
+    if found.kind == "excavator":  # the four-bar's crank pivot is the cylinder crank's R
+        sites.setdefault("out.O2", sites["R"])
     inputs = jname(found.input_joint)
     input_map = next(j for j in joints if j.joint == inputs)
     on_input = acts.get(found.input_joint, [])

@@ -72,6 +72,12 @@ def input_stroke(
                 f"[{r_lo:.6g}, {r_hi:.6g}]: clipped to it"
             )
             a, b = max(a, r_lo), min(b, r_hi)
+        if not a <= x0 <= b:  # the suite's metadata needs the initial pose in the stroke
+            notes.append(
+                f"the initial input {x0:.6g} lies outside the stroke [{a:.6g}, {b:.6g}] from "
+                f"{source}: the stroke is widened to hold it"
+            )
+            a, b = min(a, x0), max(b, x0)
         return (a, b), notes
     margin = STROKE_MARGIN * (r_hi - r_lo)
     cuts = sorted({r_lo, r_hi, *(float(s.input) for s in chain.singularities(branch=branch))})

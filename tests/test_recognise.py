@@ -126,6 +126,26 @@ def test_annotated_copy_checks_as_the_original(
     assert [c.metadata for c in again.chains] == [c.metadata for c in rec.chains]
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_declared_metadata_is_checked_against_what_is_found(
+    name: str, bundled_texts: dict[str, str]
+) -> None:
+    """Metadata is optional; where present (the bundled models), it agrees with what is
+    found, and a declared branch flipped in the text is named."""
+    model = mujoco.MjModel.from_xml_string(bundled_texts[name])
+    rec = recognise(mujoco.MjSpec.from_string(bundled_texts[name]))
+    assert compare_declared(rec, model) == []
+    md = read_metadata(model)
+    flipped = -md.branch if isinstance(md.branch, int) else (-md.branch[0], md.branch[1])
+    text = re.sub(
+        r'(name="sim_validate:branch" size="\d" data=")([^"]+)',
+        lambda m: m.group(1) + " ".join(str(b) for b in np.atleast_1d(flipped)),
+        bundled_texts[name],
+    )
+    diffs = compare_declared(rec, mujoco.MjModel.from_xml_string(text))
+    assert diffs == [f"{md.kind}: branch: declared {flipped}, found {md.branch}"]
+
+
 def test_a_changed_model_is_flagged_against_its_annotation(
     stripped: dict[str, tuple[Path, dict[str, str]]], tmp_path: Path
 ) -> None:
