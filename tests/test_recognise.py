@@ -393,3 +393,44 @@ def test_hand_written_site_form_with_include_and_mesh_file(tmp_path: Path) -> No
     copy = mujoco.MjModel.from_xml_path(str(out))
     assert copy.nmesh == 1 and copy.nbody == rec.model.nbody
     assert read_metadata(copy) == chain.metadata
+
+
+def test_a_tree_the_builder_would_not_write_is_recognised() -> None:
+    """A cylinder crank as a chain ground - crank (R) - piston (hinge at Q) - barrel
+    (slide) cut at the ground pivot P by a body-form connect: the barrel is the slide's
+    child, so positive qpos shortens the throw (sign -1), the piston's hinge measures
+    theta4 - theta2; the analytic poses put through the recognised maps close the loop."""
+    from analytic import CylinderCrank
+
+    chain = CylinderCrank(0.5, 0.3, 0.05)
+    pts = {k: np.array([v[0], 0.0, v[1]]) for k, v in chain.points(0.4, branch=1).items()}
+    psi = float(chain.pose(0.4, branch=1)["psi"])
+    u = np.array([np.cos(psi), 0.0, np.sin(psi)])
+    q, p = pts["Q"], pts["P"]
+
+    def f(v: np.ndarray) -> str:
+        return " ".join(repr(float(c)) for c in v)
+
+    xml = f"""<mujoco><default><geom type="capsule" size="0.01"/><joint axis="0 -1 0"/></default>
+    <worldbody><body name="crank"><joint name="r"/><geom fromto="0 0 0 {f(q)}"/>
+     <body name="piston" pos="{f(q)}"><joint name="q"/><geom fromto="0 0 0 {f(-0.1 * u)}"/>
+      <body name="barrel"><joint name="slide" type="slide" axis="{f(u)}"/>
+       <geom fromto="0 0 0 {f(p - q)}"/></body></body></body></worldbody>
+    <equality><connect name="cut_p" body1="barrel" anchor="{f(p - q)}"/></equality>
+    <actuator><position joint="slide" kp="100" ctrlrange="-0.1 0.1"/></actuator></mujoco>"""
+    rec = recognise(mujoco.MjSpec.from_string(xml))
+    (found,) = rec.chains
+    md = found.metadata
+    assert found.kind == "cylinder-crank" and md.branch == 1
+    for key, value in chain.parameters().items():
+        assert abs(found.parameters[key] - value) <= TOL, key
+    maps = {j.joint: (j.coordinate, j.relative_to, j.sign) for j in md.joints}
+    assert maps == {"r": ("theta2", "", 1), "q": ("theta4", "theta2", 1), "slide": ("s", "", -1)}
+    assert md.stroke == pytest.approx((0.3, 0.5), abs=1e-12)  # ctrlrange, sign -1
+    assert md.loops[0].point == "P"
+    data = mujoco.MjData(rec.model)
+    adr, qpos = pose_qpos(rec.model, md, found.chain, np.linspace(*md.stroke, 7))
+    for qp in qpos:
+        data.qpos[adr] = qp
+        mujoco.mj_forward(rec.model, data)
+        assert float(np.max(np.abs(data.efc_pos[: data.ne]))) <= TOL
