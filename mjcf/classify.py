@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from mjcf.constraints import FloatArray
@@ -91,7 +92,7 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
     return "slider-crank", cycle if slides[0] == 3 else cycle.reversed()
 
 
-def classify(paths: list[LoopPath], actuated: set[int], model: Any) -> Classified | str:
+def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -> Classified | str:
     """The chain formed by `paths` (one loop, or two sharing a link), or why it is none.
     `actuated`: the joints an actuator drives (to find a four-bar's crank)."""
     pins = [p for path in paths for p in path.pins]

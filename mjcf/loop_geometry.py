@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from analytic.chain import Chain
@@ -107,7 +108,7 @@ def _wrap(a: float) -> float:
 
 
 def _roles(
-    kind: str, cycle: Cycle, coords: tuple[str, ...], n: FloatArray, model: Any
+    kind: str, cycle: Cycle, coords: tuple[str, ...], n: FloatArray, model: mujoco.MjModel
 ) -> dict[int, JointRole]:
     """Role, coordinate, relative_to and sign of each joint of a cycle (hinges only; the
     slide's sign needs the geometry and is set by the caller)."""
@@ -188,7 +189,7 @@ def _finish(
     )
 
 
-def _cylinder_crank_measure(cycle: Cycle, plane: Plane, model: Any) -> tuple[Any, ...]:
+def _cylinder_crank_measure(cycle: Cycle, plane: Plane, model: mujoco.MjModel) -> tuple[Any, ...]:
     """[R, Q, S, P]: l1 = |RP|, l2 = |RQ| (Q on the crank), u the slide axis oriented
     from P's side to Q, e = (Q - P) . m (Q on the piston), m = u turned by -90 deg,
     s = (Q - P) . u. The slide's sign: + when its child is the piston (Q moves along the
@@ -227,7 +228,9 @@ def _named_points(
     return points, cuts
 
 
-def measure_simple(kind: str, cycle: Cycle, plane: Plane, model: Any) -> Classified | str:
+def measure_simple(
+    kind: str, cycle: Cycle, plane: Plane, model: mujoco.MjModel
+) -> Classified | str:
     roles = _roles(kind, cycle, LINK_COORDINATES[kind], plane.n, model)
     points, cuts = _named_points(POINTS[kind], cycle)
     if kind == "cylinder-crank":
@@ -291,7 +294,9 @@ def measure_simple(kind: str, cycle: Cycle, plane: Plane, model: Any) -> Classif
     )
 
 
-def measure_series(shapes: list[tuple[str, Cycle]], plane: Plane, model: Any) -> Classified | str:
+def measure_series(
+    shapes: list[tuple[str, Cycle]], plane: Plane, model: mujoco.MjModel
+) -> Classified | str:
     kinds = sorted(k for k, _ in shapes)
     if kinds != ["cylinder-crank", "four-bar"]:
         return (
