@@ -19,15 +19,12 @@ import mujoco
 
 from mjcf.custom_fields import PREFIX, read_chains, write_metadata
 from mjcf.errors import ModelError
+from mjcf.kinds import make_chain
 from mjcf.loader import load_spec
 from mjcf.measure import GEOMETRY_TOL
 from mjcf.metadata import ModelMetadata
 from mjcf.recognise import Recognition, recognise
 from mjcf.xml_writer import to_xml
-
-# Kind names as the chains compose: the excavator kind is a cylinder crank driving a
-# four-bar.
-SHOWN_KIND = {"excavator": "cylinder-crank -> four-bar"}
 
 
 def _unit(unit: str) -> str:
@@ -42,7 +39,9 @@ def describe(rec: Recognition) -> str:
         params = ", ".join(
             f"{k} = {v:.6g}{_unit(c.metadata.units[k])}" for k, v in c.parameters.items()
         )
-        parts.append(f"{c.name}: {SHOWN_KIND.get(c.kind, c.kind)} on {c.ground} ({params})")
+        first, second = getattr(c.chain, "first", None), getattr(c.chain, "second", None)
+        shown = f"{first.kind} -> {second.kind}" if first and second else c.kind  # a series
+        parts.append(f"{c.name}: {shown} on {c.ground} ({params})")
     n = len(rec.chains)
     text = f"{n} chain{'s' if n != 1 else ''}: " + "; ".join(parts) if n else "no chain"
     if rec.free_inputs:
@@ -116,7 +115,7 @@ def compare_metadata(
             out.append(f"{k}: declared {v:.9g} {u}, found {got:.9g} {u} (off by {got - v:+.3g})")
     if found.branch != declared.branch:
         out.append(f"branch: declared {declared.branch}, found {found.branch}")
-    x_unit = "rad" if found.kind == "four-bar" else "m"  # the input: theta2, else s or x
+    x_unit = make_chain(found.kind, found.parameters).input_unit
     if _differs(found.initial_input, declared.initial_input, x_unit, tol):
         out.append(
             f"initial_input: declared {declared.initial_input:.9g}, found {found.initial_input:.9g}"

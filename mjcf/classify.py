@@ -22,6 +22,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from analytic.cylinder_crank import CylinderCrank
+from analytic.four_bar import FourBar
+from analytic.slider_crank import SliderCrank
 from mjcf.constraints import FloatArray
 from mjcf.loop_geometry import Classified, Plane, measure_series, measure_simple
 from mjcf.tree import Cycle, LoopPath, Pin
@@ -76,7 +79,7 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
     cycle = Cycle(path.pins, path.links, path)
     slides = [i for i, t in enumerate(types) if t == "slide"]
     if not slides and series:
-        return "four-bar", cycle
+        return FourBar.kind, cycle
     if not slides:
         grounded = [p.joint for p in (path.pins[0], path.pins[3]) if p.joint in actuated]
         if len(grounded) != 1:
@@ -84,12 +87,12 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
                 "four hinges, but not exactly one actuated hinge on the ground to tell the "
                 "crank (the input) from the rocker"
             )
-        return "four-bar", cycle if path.pins[0].joint in actuated else cycle.reversed()
+        return FourBar.kind, cycle if path.pins[0].joint in actuated else cycle.reversed()
     if len(slides) > 1:
         return f"{len(slides)} slides on one loop"
     if slides[0] in (1, 2):  # between two hinges, neither on the ground
-        return "cylinder-crank", cycle if slides[0] == 2 else cycle.reversed()
-    return "slider-crank", cycle if slides[0] == 3 else cycle.reversed()
+        return CylinderCrank.kind, cycle if slides[0] == 2 else cycle.reversed()
+    return SliderCrank.kind, cycle if slides[0] == 3 else cycle.reversed()
 
 
 def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -> Classified | str:

@@ -20,11 +20,13 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
+from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import SimValidateError
-from analytic.kinds import make_chain
-from analytic.series import PREFIX as OUT
-from analytic.series import branches
+from analytic.four_bar import FourBar
+from analytic.series import SECOND_PREFIX as OUT
+from analytic.slider_crank import SliderCrank
 from mjcf.constraints import FloatArray
+from mjcf.kinds import KINDS, make_chain
 from mjcf.measure import plane_basis
 from mjcf.tree import Cycle
 
@@ -34,14 +36,14 @@ BEND_TOL = 1e-6
 
 # Coordinates of the links of each normalised cycle: links[i] between pins[i] and [i+1].
 LINK_COORDINATES = {
-    "cylinder-crank": ("theta2", "theta4", "theta4"),  # [R, Q, S, P]: crank, piston, barrel
-    "four-bar": ("theta2", "theta3", "theta4"),  # [O2, A, B, O4]: crank, coupler, rocker
-    "slider-crank": ("theta2", "theta3", ""),  # [O, A, B, S]: crank, rod, slider (no turn)
+    CylinderCrank.kind: ("theta2", "theta4", "theta4"),  # [R, Q, S, P]: crank, piston, barrel
+    FourBar.kind: ("theta2", "theta3", "theta4"),  # [O2, A, B, O4]: crank, coupler, rocker
+    SliderCrank.kind: ("theta2", "theta3", ""),  # [O, A, B, S]: crank, rod, slider (no turn)
 }
 POINTS = {
-    "cylinder-crank": ("R", "Q", "", "P"),
-    "four-bar": ("O2", "A", "B", "O4"),
-    "slider-crank": ("O", "A", "B", ""),
+    CylinderCrank.kind: ("R", "Q", "", "P"),
+    FourBar.kind: ("O2", "A", "B", "O4"),
+    SliderCrank.kind: ("O", "A", "B", ""),
 }
 ROLES = {
     "s": "input",
@@ -51,9 +53,9 @@ ROLES = {
     "out.theta4": "output",
 }
 ROLE_BY_KIND = {  # coordinates whose role depends on the kind
-    ("four-bar", "theta2"): "input",
-    ("four-bar", "theta4"): "output",
-    ("cylinder-crank", "theta4"): "cylinder_pivot",
+    (FourBar.kind, "theta2"): "input",
+    (FourBar.kind, "theta4"): "output",
+    (CylinderCrank.kind, "theta4"): "cylinder_pivot",
 }
 
 
@@ -133,7 +135,7 @@ def _roles(
 
 def _branch(chain: Chain[Any], x: float, measured: dict[str, FloatArray]) -> tuple[Any, float]:
     best: tuple[Any, float] = (None, math.inf)
-    for b in branches(chain):
+    for b in chain.branches():
         try:
             pts = chain.points(x, branch=b)
         except SimValidateError:
@@ -212,6 +214,17 @@ def _cylinder_crank_measure(cycle: Cycle, plane: Plane, model: mujoco.MjModel) -
     return params, float((q_piston - pp) @ u), r, _angle(pp - r), sign, q_crank
 
 
+def series_kind() -> str:
+    """The kind record of a cylinder crank driving a four-bar (the excavator's bucket),
+    found by its parameters: the first's, the second's prefixed, and alpha."""
+    want = {
+        *KINDS[CylinderCrank.kind].parameters,
+        *(OUT + k for k in KINDS[FourBar.kind].parameters),
+        "alpha",
+    }
+    return next(name for name, record in KINDS.items() if set(record.parameters) == want)
+
+
 def _named_points(
     names: tuple[str, ...], cycle: Cycle, *, prefix: str = "", skip_first: bool = False
 ) -> tuple[dict[str, tuple[int, FloatArray]], dict[int, str]]:
@@ -233,14 +246,14 @@ def measure_simple(
 ) -> Classified | str:
     roles = _roles(kind, cycle, LINK_COORDINATES[kind], plane.n, model)
     points, cuts = _named_points(POINTS[kind], cycle)
-    if kind == "cylinder-crank":
+    if kind == CylinderCrank.kind:
         params, x0, origin, ground, sign, _ = _cylinder_crank_measure(cycle, plane, model)
         s_joint = cycle.pins[2].joint
         roles[s_joint] = JointRole(s_joint, "input", "s", "", sign)
         return _finish(
             kind, params, x0, origin, ground, points, roles, plane, cuts, s_joint, cycle.path.ground
         )
-    if kind == "four-bar":
+    if kind == FourBar.kind:
         o2_pin, a_pin, b_pin, o4_pin = cycle.pins
         o2, o4 = plane.p(o2_pin.after), plane.p(o4_pin.before)
         a_crank, a_coupler = plane.p(a_pin.before), plane.p(a_pin.after)
@@ -298,13 +311,13 @@ def measure_series(
     shapes: list[tuple[str, Cycle]], plane: Plane, model: mujoco.MjModel
 ) -> Classified | str:
     kinds = sorted(k for k, _ in shapes)
-    if kinds != ["cylinder-crank", "four-bar"]:
+    if kinds != sorted([CylinderCrank.kind, FourBar.kind]):
         return (
             f"two loops sharing a link, a {kinds[0]} and a {kinds[1]}; the series known is a "
             f"cylinder crank driving a four-bar"
         )
-    cc = next(c for k, c in shapes if k == "cylinder-crank")
-    fb = next(c for k, c in shapes if k == "four-bar")
+    cc = next(c for k, c in shapes if k == CylinderCrank.kind)
+    fb = next(c for k, c in shapes if k == FourBar.kind)
     r_joint = cc.pins[0].joint
     shared = set(cc.path.joints()) & set(fb.path.joints())
     if shared != {r_joint} or r_joint < 0:
@@ -335,16 +348,16 @@ def measure_series(
             "alpha": _wrap(_angle(o4 - r) - ground),
         }
     )
-    roles = _roles("cylinder-crank", cc, LINK_COORDINATES["cylinder-crank"], plane.n, model)
+    roles = _roles(CylinderCrank.kind, cc, LINK_COORDINATES[CylinderCrank.kind], plane.n, model)
     s_joint = cc.pins[2].joint
     roles[s_joint] = JointRole(s_joint, "input", "s", "", sign)
-    out_coords = tuple(OUT + c for c in LINK_COORDINATES["four-bar"])
-    for j, role in _roles("four-bar", fb, out_coords, plane.n, model).items():
+    out_coords = tuple(OUT + c for c in LINK_COORDINATES[FourBar.kind])
+    for j, role in _roles(FourBar.kind, fb, out_coords, plane.n, model).items():
         roles.setdefault(j, role)
-    points, cuts = _named_points(POINTS["cylinder-crank"], cc)
-    more, more_cuts = _named_points(POINTS["four-bar"], fb, prefix=OUT, skip_first=True)
+    points, cuts = _named_points(POINTS[CylinderCrank.kind], cc)
+    more, more_cuts = _named_points(POINTS[FourBar.kind], fb, prefix=OUT, skip_first=True)
     points.update(more)  # the four-bar's O2 is the cylinder crank's R
     cuts.update(more_cuts)
     return _finish(
-        "excavator", params, x0, r, ground, points, roles, plane, cuts, s_joint, cc.path.ground
+        series_kind(), params, x0, r, ground, points, roles, plane, cuts, s_joint, cc.path.ground
     )

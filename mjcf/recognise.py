@@ -28,13 +28,14 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from analytic.kinds import parameter_units
+from analytic.series import SECOND_PREFIX
 from mjcf.classify import classify, describe_loop
 from mjcf.constraints import mobility
 from mjcf.errors import ModelCompileError
+from mjcf.kinds import parameter_units
 from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
-from mjcf.stroke import input_stroke
+from mjcf.model_stroke import input_stroke
 from mjcf.tree import (
     JOINT_DOFS,
     JOINT_TYPES,
@@ -64,7 +65,7 @@ class RecognisedChain:
     """One chain found in the model."""
 
     name: str  # readable: the body of the chain's primary output, e.g. "boom", "bucket"
-    kind: str  # analytic kind name, e.g. "cylinder-crank", "excavator"
+    kind: str  # kind record name (mjcf.kinds), e.g. cylinder-crank, excavator
     ground: str  # the body the chain is grounded on (may move)
     parameters: dict[str, float]  # measured in the chain's plane [m, rad]
     metadata: ModelMetadata  # what the builder would write for it
@@ -232,7 +233,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group, name, acts))
     model, data = _compile(spec, repr(path) + " with the recognised sites")
-    mob, _ = mobility(model, data)
+    mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free)
     if unrecognised:
         findings.append(
@@ -292,8 +293,8 @@ def _metadata(
             site = point_site_name(name, point)
             _add_site(spec, bname(parent), site, _local(data, parent, world))
             sites[point] = site
-    if found.kind == "excavator":  # the four-bar's crank pivot is the cylinder crank's R
-        sites.setdefault("out.O2", sites["R"])
+    if "R" in sites and SECOND_PREFIX + "O2" in found.chain.points(x0, branch=branch):
+        sites.setdefault(SECOND_PREFIX + "O2", sites["R"])  # a series: its second's crank pivot
     inputs = jname(found.input_joint)
     input_map = next(j for j in joints if j.joint == inputs)
     on_input = acts.get(found.input_joint, [])

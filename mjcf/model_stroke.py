@@ -3,21 +3,20 @@
 In order: a position-like actuator's ctrlrange (ctrl is the input's target: `position`,
 or `general` with an affine bias -kp * length), an `intvelocity` actuator's actrange, the
 input joint's range; else, as `mjcf.builder.default_stroke` does, the singularity-free
-interval of the input range holding the initial input, kept STROKE_MARGIN of the range
-clear of its ends (a rotary one at most MAX_ROTARY_STROKE long). Each is converted to
+interval of the input range holding the initial input (`mjcf.strokes.free_intervals`),
+kept STROKE_CLEARANCE of the range clear of its ends, a rotary one clamped about the
+initial input to MAX_ROTARY_STROKE. Each is converted to
 analytic units (analytic = sign * qpos + offset) and clipped to the chain's assembly range.
 """
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import mujoco
 
-from analytic.series import assembly_range
-from mjcf.builder import MAX_ROTARY_STROKE, STROKE_MARGIN
 from mjcf.metadata import JointMap
+from mjcf.strokes import STROKE_CLEARANCE, clamp_rotary, free_intervals
 
 # ctrl is a position target when the bias cancels the gain on the actuator length:
 # biasprm[1] = -gainprm[0], equal to the digits a hand-written model carries.
@@ -60,7 +59,7 @@ def input_stroke(
 ) -> tuple[tuple[float, float], list[str]]:
     """(stroke [analytic units], notes in words) for a classified chain (module docstring)."""
     chain, branch, x0 = found.chain, found.branch, found.initial_input
-    r_lo, r_hi = assembly_range(chain, branch)
+    r_lo, r_hi = chain.input_range(branch=branch)
     notes: list[str] = []
     got = _qpos_range(model, act, found.input_joint)
     if got is not None:
@@ -79,13 +78,14 @@ def input_stroke(
             )
             a, b = min(a, x0), max(b, x0)
         return (a, b), notes
-    margin = STROKE_MARGIN * (r_hi - r_lo)
-    cuts = sorted({r_lo, r_hi, *(float(s.input) for s in chain.singularities(branch=branch))})
-    gap = next(((a, b) for a, b in itertools.pairwise(cuts) if a <= x0 <= b), (r_lo, r_hi))
+    margin = STROKE_CLEARANCE * (r_hi - r_lo)
+    intervals = free_intervals(chain, branch)
+    gap = next(((a, b) for a, b in intervals if a <= x0 <= b), (r_lo, r_hi))
     a, b = min(gap[0] + margin, x0), max(gap[1] - margin, x0)
-    if chain.input_unit == "rad" and b - a > MAX_ROTARY_STROKE:
-        a = max(a, x0 - MAX_ROTARY_STROKE / 2)
-        b = a + MAX_ROTARY_STROKE
+    c, d = clamp_rotary(chain, (a, b))
+    if d - c < b - a:  # shortened: about the initial input, kept inside [a, b]
+        c = min(max(a, x0 - (d - c) / 2), b - (d - c))
+        a, b = c, c + (d - c)
     notes.append(
         "no actuator ctrlrange or joint range limits the input: the stroke is the "
         "singularity-free interval around the initial input"
