@@ -33,7 +33,8 @@ def _unit(unit: str) -> str:
 
 def describe(rec: Recognition) -> str:
     """The words `check` prints, e.g. "3 chains: boom: cylinder-crank on chassis (l1 =
-    ... m, ...); ...; 1 free input: cab (hinge)", then any unrecognised loop and finding."""
+    ... m, ...); ...; 1 free input: cab (hinge swing)", then the mobility, any unrecognised
+    loop and finding."""
     parts = []
     for c in rec.chains:
         params = ", ".join(
@@ -46,7 +47,7 @@ def describe(rec: Recognition) -> str:
     text = f"{n} chain{'s' if n != 1 else ''}: " + "; ".join(parts) if n else "no chain"
     if rec.free_inputs:
         k = len(rec.free_inputs)
-        free = ", ".join(f"{f.joint} ({f.type})" for f in rec.free_inputs)
+        free = ", ".join(f"{f.body} ({f.type} {f.joint})" for f in rec.free_inputs)
         text += f"; {k} free input{'s' if k != 1 else ''}: {free}"
     lines = [text, f"mobility {rec.mobility} (chains and free inputs: {rec.expected_mobility})"]
     lines += [f"loop {u.equality!r} not recognised: {u.found}" for u in rec.unrecognised]
@@ -79,7 +80,13 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
             for c in rec.chains
         ],
         "free_inputs": [
-            {"joint": f.joint, "type": f.type, "dofs": f.dofs, "actuator": f.actuator}
+            {
+                "joint": f.joint,
+                "body": f.body,
+                "type": f.type,
+                "dofs": f.dofs,
+                "actuator": f.actuator,
+            }
             for f in rec.free_inputs
         ],
         "unrecognised": [

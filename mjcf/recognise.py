@@ -83,6 +83,7 @@ class FreeInput:
     type: str  # "hinge", "slide", "ball", "free"
     dofs: int
     actuator: str  # "" when none drives it
+    body: str = ""  # the body it moves, e.g. "cab"
 
 
 @dataclass(frozen=True)
@@ -220,6 +221,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
             JOINT_TYPES[int(model.jnt_type[j])],
             JOINT_DOFS[JOINT_TYPES[int(model.jnt_type[j])]],
             name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else "",
+            bname(int(model.jnt_bodyid[j])),
         )
         for j in range(model.njnt)
         if j not in in_loops and j not in welded

@@ -96,8 +96,8 @@ def test_three_chains_and_the_cab_hinge(found: Recognition) -> None:
         ("arm", "cylinder-crank", "boom"),
         ("bucket", "excavator", "arm"),
     ]
-    assert [(f.joint, f.type, f.actuator) for f in found.free_inputs] == [
-        ("swing", "hinge", "swing_motor")
+    assert [(f.joint, f.body, f.type, f.actuator) for f in found.free_inputs] == [
+        ("swing", "cab", "hinge", "swing_motor")
     ]
     assert found.welded == ("base_free",)
     assert found.unrecognised == ()
@@ -161,7 +161,7 @@ def test_describe_and_json(found: Recognition) -> None:
     text = describe(found)
     assert text.startswith("3 chains: boom: cylinder-crank on cab (l1 = 0.565685 m")
     assert "bucket: cylinder-crank -> four-bar on arm (" in text
-    assert "; 1 free input: swing (hinge)" in text
+    assert "; 1 free input: cab (hinge swing)" in text
     doc = recognition_json(found)
     assert [c["name"] for c in doc["chains"]] == ["boom", "arm", "bucket"]
     assert doc["mobility"] == 4 and doc["free_inputs"][0]["joint"] == "swing"
