@@ -207,7 +207,7 @@ def _split_chains(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> dic
             return chain, rest
         return "", name
 
-    chains = {split(n)[0] for n in [*numerics, *texts] if n != "schema"}
+    chains = list(dict.fromkeys(split(n)[0] for n in [*numerics, *texts] if n != "schema"))
     if not chains:  # the schema alone: read as one chain, so the missing fields are named
         return {"": (numerics, texts)}
     out: dict[str, Fields] = {c: ({}, {}) for c in chains}

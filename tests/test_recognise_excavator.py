@@ -165,3 +165,35 @@ def test_describe_and_json(found: Recognition) -> None:
     doc = recognition_json(found)
     assert [c["name"] for c in doc["chains"]] == ["boom", "arm", "bucket"]
     assert doc["mobility"] == 4 and doc["free_inputs"][0]["joint"] == "swing"
+
+
+def test_without_its_weld_the_base_is_a_free_input() -> None:
+    """What a weld removes does not count; without it the free base's 6 dofs are a free
+    input and the mobility is 10."""
+    text = MODEL.read_text().replace('<weld body1="undercarriage"/>', "")
+    rec = recognise(mujoco.MjSpec.from_string(text))
+    assert rec.welded == ()
+    assert [(f.joint, f.type, f.dofs) for f in rec.free_inputs] == [
+        ("base_free", "free", 6),
+        ("swing", "hinge", 1),
+    ]
+    assert (rec.mobility, rec.expected_mobility) == (10, 10)
+    assert [c.name for c in rec.chains] == ["boom", "arm", "bucket"]
+
+
+def test_cli_annotate_json(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from tests.conftest import run_main
+
+    out = tmp_path / "excavator.annotated.xml"
+    result = run_main(["annotate", str(MODEL), "-o", str(out), "--json"], capfd)
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert [c["name"] for c in doc["chains"]] == ["boom", "arm", "bucket"]
+    assert doc["written"] == str(out)
+    from mjcf.custom_fields import read_chains
+
+    chains = read_chains(mujoco.MjModel.from_xml_path(str(out)))
+    assert list(chains) == ["boom", "arm", "bucket"]
+    assert chains["arm"].joint("arm_stroke").sign == -1
