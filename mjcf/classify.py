@@ -17,8 +17,6 @@ a hinge between parent link a and child link b measures angle(b) - angle(a), whi
 
 from __future__ import annotations
 
-from typing import Any
-
 import mujoco
 import numpy as np
 
@@ -38,15 +36,21 @@ AXIS_TOL = 1e-6
 POINT_TOL = 1e-4  # relative to the chain's largest length
 
 
-def describe_loop(path: LoopPath, joint_name: Any, body_name: Any) -> str:
-    """The loop in words: its ground and its pins in cycle order."""
+def describe_loop(path: LoopPath, model: mujoco.MjModel) -> str:
+    """The loop in words: its ground and its pins in cycle order, each joint with its type
+    and the body it moves, e.g. "on 'world': hinge 'ja' (body 'a') - ... - the connect"."""
+
+    def name(obj: mujoco.mjtObj, i: int) -> str:
+        return mujoco.mj_id2name(model, obj, i) or f"#{i}"
+
     words = []
     for p in path.pins:
         if p.joint < 0:
             words.append("the connect")
         else:
-            words.append(f"{p.type} {joint_name(p.joint)!r}")
-    return f"on {body_name(path.ground)!r}: " + " - ".join(words)
+            body = name(mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[p.joint]))
+            words.append(f"{p.type} {name(mujoco.mjtObj.mjOBJ_JOINT, p.joint)!r} (body {body!r})")
+    return f"on {name(mujoco.mjtObj.mjOBJ_BODY, path.ground)!r}: " + " - ".join(words)
 
 
 def _normal(pins: list[Pin]) -> FloatArray | str:

@@ -207,7 +207,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     for group in _groups(paths):
         found = classify(group, set(acts), model)
         if isinstance(found, str):
-            words = "; ".join(describe_loop(p, jname, bname) for p in group)
+            words = "; ".join(describe_loop(p, model) for p in group)
             for p in group:
                 unrecognised.append(
                     UnrecognisedLoop(ename(p.equality), bname(p.ground), f"{found} ({words})")

@@ -265,7 +265,8 @@ def test_unknown_loops_are_reported_not_guessed(edit: object, match: str) -> Non
     assert rec.chains == ()
     (loop,) = rec.unrecognised
     assert loop.equality == "close" and loop.ground == "world"
-    assert match in loop.found and "'ja'" in loop.found and "the connect" in loop.found
+    assert match in loop.found and "the connect" in loop.found
+    assert "hinge 'ja' (body 'a') - hinge 'jb' (body 'b') - the connect" in loop.found
     assert "not recognised" in describe(rec)
 
 

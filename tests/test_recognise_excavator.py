@@ -85,6 +85,39 @@ def hand_bucket() -> dict[str, float]:  # in the arm's frame, seen from -y (see 
     return out
 
 
+# The same figures written down (12 digits), so a reader can see them without running
+# anything: boom l1 = |(0.4, 0, -0.4)| = 0.4 sqrt(2); the guide link and H-link lengths
+# are the anchors' 0.6 and 0.62; the rest follow from the rotations above.
+WRITTEN_DOWN = {
+    "boom": {
+        "l1": 0.565685424949,
+        "l2": 2.02237484162,
+        "e": -0.000209887355682,
+        "s": 1.96841797639,
+    },
+    "arm": {"l1": 2.52438111227, "l2": 0.465725240888, "e": 0.00171953043818, "s": 2.69728791557},
+    "bucket": {
+        "l1": 2.0862646045,
+        "l2": 0.6,
+        "e": -0.00138550169049,
+        "s": 1.78893771675,
+        "out.l1": 0.481663783152,
+        "out.l2": 0.6,
+        "out.l3": 0.62,
+        "out.l4": 0.459894897369,
+        "alpha": -3.09978436068,
+    },
+}
+
+
+@pytest.mark.parametrize(
+    ("name", "hand"), [("boom", hand_boom), ("arm", hand_arm), ("bucket", hand_bucket)]
+)
+def test_written_down_figures_are_the_hand_arithmetic(name: str, hand: object) -> None:
+    computed = hand()  # type: ignore[operator]
+    assert computed == pytest.approx(WRITTEN_DOWN[name], abs=1e-11)
+
+
 @pytest.fixture(scope="module")
 def found() -> Recognition:
     return recognise(mujoco.MjSpec.from_file(str(MODEL)), path=str(MODEL))
