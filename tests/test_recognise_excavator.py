@@ -227,6 +227,15 @@ def test_cli_annotate_json(tmp_path: Path, capfd: pytest.CaptureFixture[str]) ->
     assert doc["written"] == str(out)
     from mjcf.custom_fields import read_chains
 
-    chains = read_chains(mujoco.MjModel.from_xml_path(str(out)))
+    copy = mujoco.MjModel.from_xml_path(str(out))
+    original = mujoco.MjModel.from_xml_path(str(MODEL))
+    # The model's own solver options and contact exclusions are kept.
+    assert (copy.opt.integrator, copy.opt.timestep, copy.opt.tolerance, copy.nexclude) == (
+        original.opt.integrator,
+        original.opt.timestep,
+        original.opt.tolerance,
+        original.nexclude,
+    )
+    chains = read_chains(copy)
     assert list(chains) == ["boom", "arm", "bucket"]
     assert chains["arm"].joint("arm_stroke").sign == -1
