@@ -11,7 +11,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from mjcf.annotate import annotate, compare_declared, compare_metadata, describe
+    from mjcf.annotate import compare_declared, compare_metadata, describe
     from mjcf.builder import BuiltModel, build_spec, new_model
     from mjcf.bundled import BUNDLED, BundledModel, bundled_path
     from mjcf.constraints import equality_jacobian, loop_residual, mobility, null_vector
@@ -33,18 +33,18 @@ if TYPE_CHECKING:
         set_pose,
     )
     from mjcf.metadata import JointMap, Loop, ModelMetadata
-    from mjcf.recognise import RecognisedChain, Recognition, recognise
+    from mjcf.recognise import RecognisedChain, Recognition
     from mjcf.strokes import default_stroke
     from mjcf.xml_writer import to_xml
 
+# (recognise() and annotate() are imported from their modules, mjcf.recognise and
+# mjcf.annotate: a package attribute of the same name would be the module once imported.)
 _LAZY = {
-    "annotate": "mjcf.annotate",
     "compare_declared": "mjcf.annotate",
     "compare_metadata": "mjcf.annotate",
     "describe": "mjcf.annotate",
     "Recognition": "mjcf.recognise",
     "RecognisedChain": "mjcf.recognise",
-    "recognise": "mjcf.recognise",
     "BUNDLED": "mjcf.bundled",
     "BuiltModel": "mjcf.builder",
     "BundledModel": "mjcf.bundled",
@@ -101,7 +101,6 @@ __all__ = [
     "ModelMetadata",
     "RecognisedChain",
     "Recognition",
-    "annotate",
     "build_spec",
     "bundled_path",
     "compare_declared",
@@ -120,7 +119,6 @@ __all__ = [
     "new_model",
     "null_vector",
     "read_metadata",
-    "recognise",
     "set_pose",
     "to_xml",
     "validate",
