@@ -248,3 +248,16 @@ def check_outputs(rerun_config: dict[str, str]) -> CheckOutputs:
         return by_suffix
 
     return check
+
+
+# A planar five-bar (four hinges and the cut: no known chain), hand-written, for the
+# recogniser's "reported, never guessed" tests.
+FIVE_BAR = """<mujoco><default><geom type="capsule" size=".05"/></default><worldbody>
+  <body name="a"><joint name="ja" axis="0 1 0"/><geom fromto="0 0 0 .3 0 0"/>
+   <body name="b" pos=".3 0 0"><joint name="jb" axis="0 1 0"/><geom fromto="0 0 0 0 0 .4"/>
+    <site name="s1" pos="0 0 .4"/></body></body>
+  <body name="c" pos=".6 0 0"><joint name="jc" axis="0 1 0"/><geom fromto="0 0 0 0 0 .2"/>
+   <body name="d" pos="0 0 .2"><joint name="jd" axis="0 1 0"/><geom fromto="0 0 0 -.3 0 .2"/>
+    <site name="s2" pos="-.3 0 .2"/></body></body>
+ </worldbody><equality><connect name="close" site1="s1" site2="s2"/></equality>
+ <actuator><motor joint="ja"/></actuator></mujoco>"""

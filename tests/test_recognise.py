@@ -13,14 +13,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.annotate import annotate, compare_declared, describe
+from mjcf.annotate import annotate, compare_declared
 from mjcf.custom_fields import read_chains, read_metadata, write_metadata
 from mjcf.errors import MetadataError
 from mjcf.loader import load_model, validate
 from mjcf.measure import compare_geometry, measure_geometry, pose_qpos
-from mjcf.recognise import loop_site_names, recognise
-from sim_validate.instrument import ClosureError, instrument
-from tests.conftest import bundled_names, run_main
+from mjcf.recognise import recognise
+from tests.conftest import FIVE_BAR, bundled_names, run_main
 
 TOL = 1e-9  # [m], [rad]: what the geometry verdict allows; measured ~1e-15
 NAMES = bundled_names()
@@ -210,72 +209,6 @@ def test_reversed_hinge_axis_is_recorded_as_sign_minus_one(
     assert worst <= TOL
 
 
-def _body_form(text: str) -> str:
-    """The bundled cylinder crank with its site-form loop rewritten in body/anchor form
-    (the anchor: the crank's site Q_crank, in the crank's frame)."""
-    pos = re.search(r'<site name="Q_crank" class="pin" pos="([^"]+)"', text)
-    assert pos
-    return re.sub(
-        r'<connect name="loop_Q" class="loop" site1="Q_crank" site2="Q_piston"/>',
-        f'<connect name="loop_Q" class="loop" body1="crank" body2="piston" '
-        f'anchor="{pos.group(1)}"/>',
-        re.sub(r"\n *<custom>.*?</custom>", "", text, flags=re.S),
-    )
-
-
-def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str, str]) -> None:
-    text = _body_form(bundled_texts["cylinder-crank"])
-    spec = mujoco.MjSpec.from_string(text)
-    with pytest.raises(ClosureError, match="body/anchor form"):
-        instrument(spec.copy(), drawing=False)
-    rec = recognise(spec)
-    (chain,) = rec.chains
-    s1, s2 = loop_site_names("loop_Q")
-    assert chain.metadata.loops[0].site1 == s1 and chain.metadata.loops[0].site2 == s2
-    assert {s.name for s in rec.spec.sites} >= {s1, s2}
-    assert abs(chain.parameters["l2"] - 0.3) <= TOL and abs(chain.parameters["e"] - 0.05) <= TOL
-    loaded = validate(rec.model, metadata=chain.metadata)
-    assert compare_geometry(chain.metadata, measure_geometry(loaded)) == []
-    inst = instrument(rec.spec.copy(), drawing=False)
-    assert len(inst.connects) == 1
-
-
-FIVE_BAR = """<mujoco><default><geom type="capsule" size=".05"/></default><worldbody>
-  <body name="a"><joint name="ja" axis="0 1 0"/><geom fromto="0 0 0 .3 0 0"/>
-   <body name="b" pos=".3 0 0"><joint name="jb" axis="0 1 0"/><geom fromto="0 0 0 0 0 .4"/>
-    <site name="s1" pos="0 0 .4"/></body></body>
-  <body name="c" pos=".6 0 0"><joint name="jc" axis="0 1 0"/><geom fromto="0 0 0 0 0 .2"/>
-   <body name="d" pos="0 0 .2"><joint name="jd" axis="0 1 0"/><geom fromto="0 0 0 -.3 0 .2"/>
-    <site name="s2" pos="-.3 0 .2"/></body></body>
- </worldbody><equality><connect name="close" site1="s1" site2="s2"/></equality>
- <actuator><motor joint="ja"/></actuator></mujoco>"""
-
-
-@pytest.mark.parametrize(
-    ("edit", "match"),
-    [
-        (lambda t: t, "5 pins and slides"),
-        (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'), "not parallel"),
-        (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" type="ball"'), "ball joint"),
-    ],
-    ids=["five-bar", "spatial", "ball"],
-)
-def test_unknown_loops_are_reported_not_guessed(edit: object, match: str) -> None:
-    rec = recognise(mujoco.MjSpec.from_string(edit(FIVE_BAR)))  # type: ignore[operator]
-    assert rec.chains == ()
-    (loop,) = rec.unrecognised
-    assert loop.equality == "close" and loop.ground == "world"
-    assert match in loop.found and "the connect" in loop.found
-    assert "hinge 'ja' (body 'a') - hinge 'jb' (body 'b') - the connect" in loop.found
-    assert "not recognised" in describe(rec)
-
-
-def test_four_bar_without_an_actuated_crank_is_not_guessed(bundled_texts: dict[str, str]) -> None:
-    text = re.sub(r"\n *<actuator>.*?</actuator>", "", bundled_texts["four-bar"], flags=re.S)
-    rec = recognise(mujoco.MjSpec.from_string(text))
-    assert rec.chains == () and "tell the crank" in rec.unrecognised[0].found
-
-
 def test_several_chains_round_trip_through_custom_fields(bundled_texts: dict[str, str]) -> None:
     md_a = read_metadata(mujoco.MjModel.from_xml_string(bundled_texts["cylinder-crank"]))
     md_b = read_metadata(mujoco.MjModel.from_xml_string(bundled_texts["four-bar"]))
@@ -324,114 +257,3 @@ def test_cli_annotate(
     refused = run_main(["annotate", str(bad), "-o", str(tmp_path / "x.xml")], capfd)
     assert refused.returncode == 2 and "not recognised" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.xml").exists()
-
-
-LINKAGE = """<mujoco>
-  <worldbody>
-    <body name="crank" euler="0 -60 0">
-      <joint name="crank_pin" axis="0 1 0"/>
-      <geom type="capsule" size="0.01" fromto="0 0 0 0.2 0 0"/>
-      <body name="coupler" pos="0.2 0 0" euler="0 41.624 0">
-        <joint name="coupler_pin" axis="0 1 0"/>
-        <geom type="capsule" size="0.01" fromto="0 0 0 0.6 0 0"/>
-        <site name="coupler_end" pos="0.6 0 0"/>
-      </body>
-    </body>
-    <body name="rocker" pos="0.5 0 0" euler="0 -64.9435 0">
-      <joint name="rocker_pin" axis="0 1 0"/>
-      <geom type="capsule" size="0.01" fromto="0 0 0 0.4 0 0"/>
-      <geom type="mesh" mesh="tet"/>
-      <site name="rocker_end" pos="0.4 0 0"/>
-    </body>
-  </worldbody>
-  <equality><connect name="pin_b" site1="coupler_end" site2="rocker_end"/></equality>
-</mujoco>
-"""
-MAIN = """<mujoco model="four-bar-by-hand">
-  <compiler angle="degree" meshdir="assets"/>
-  <asset><mesh name="tet" file="tet.stl"/></asset>
-  <include file="parts/linkage.xml"/>
-  <actuator><motor name="crank_motor" joint="crank_pin"/></actuator>
-</mujoco>
-"""
-
-
-def _tetrahedron_stl(path: Path) -> None:
-    """A binary STL of a small tetrahedron (4 facets)."""
-    import struct
-
-    v = [(0, 0, 0), (0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)]
-    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
-    data = b"\0" * 80 + struct.pack("<I", len(faces))
-    for f in faces:
-        data += struct.pack("<12fH", 0, 0, 0, *(c for i in f for c in v[i]), 0)
-    path.write_bytes(data)
-
-
-def test_hand_written_site_form_with_include_and_mesh_file(tmp_path: Path) -> None:
-    """Angles to 4 decimals of a degree open the site-form loop by ~3e-7 m at qpos0: the
-    four-bar is recognised all the same (its lengths are exact in each link's frame), and
-    the annotated copy, written in another directory, still finds its mesh (meshdir
-    rewritten) and carries the included bodies (the include is merged)."""
-    src = tmp_path / "src"
-    (src / "parts").mkdir(parents=True)
-    (src / "assets").mkdir()
-    (src / "parts" / "linkage.xml").write_text(LINKAGE)
-    (src / "main.xml").write_text(MAIN)
-    _tetrahedron_stl(src / "assets" / "tet.stl")
-    out = tmp_path / "elsewhere" / "annotated.xml"
-    out.parent.mkdir()
-    rec, _ = annotate(src / "main.xml", out)
-    (chain,) = rec.chains
-    assert chain.kind == "four-bar" and chain.name == "rocker"
-    for key, value in {"l1": 0.5, "l2": 0.2, "l3": 0.6, "l4": 0.4}.items():
-        assert abs(chain.parameters[key] - value) <= 1e-12, key
-    assert 1e-8 < chain.loop_gap < 1e-6
-    # Seen along the hinge axes (+y) the crank, 60 deg above x in the x-z plane, is at
-    # -60 deg: the recognised chain is the mirror of the builder's view, signs +1.
-    assert abs(chain.metadata.initial_input + np.radians(60)) <= 1e-12
-    assert {j.sign for j in chain.metadata.joints} == {1}
-    copy = mujoco.MjModel.from_xml_path(str(out))
-    assert copy.nmesh == 1 and copy.nbody == rec.model.nbody
-    assert read_metadata(copy) == chain.metadata
-
-
-def test_a_tree_the_builder_would_not_write_is_recognised() -> None:
-    """A cylinder crank as a chain ground - crank (R) - piston (hinge at Q) - barrel
-    (slide) cut at the ground pivot P by a body-form connect: the barrel is the slide's
-    child, so positive qpos shortens the throw (sign -1), the piston's hinge measures
-    theta4 - theta2; the analytic poses put through the recognised maps close the loop."""
-    from analytic import CylinderCrank
-
-    chain = CylinderCrank(0.5, 0.3, 0.05)
-    pts = {k: np.array([v[0], 0.0, v[1]]) for k, v in chain.points(0.4, branch=1).items()}
-    psi = float(chain.pose(0.4, branch=1)["psi"])
-    u = np.array([np.cos(psi), 0.0, np.sin(psi)])
-    q, p = pts["Q"], pts["P"]
-
-    def f(v: np.ndarray) -> str:
-        return " ".join(repr(float(c)) for c in v)
-
-    xml = f"""<mujoco><default><geom type="capsule" size="0.01"/><joint axis="0 -1 0"/></default>
-    <worldbody><body name="crank"><joint name="r"/><geom fromto="0 0 0 {f(q)}"/>
-     <body name="piston" pos="{f(q)}"><joint name="q"/><geom fromto="0 0 0 {f(-0.1 * u)}"/>
-      <body name="barrel"><joint name="slide" type="slide" axis="{f(u)}"/>
-       <geom fromto="0 0 0 {f(p - q)}"/></body></body></body></worldbody>
-    <equality><connect name="cut_p" body1="barrel" anchor="{f(p - q)}"/></equality>
-    <actuator><position joint="slide" kp="100" ctrlrange="-0.1 0.1"/></actuator></mujoco>"""
-    rec = recognise(mujoco.MjSpec.from_string(xml))
-    (found,) = rec.chains
-    md = found.metadata
-    assert found.kind == "cylinder-crank" and md.branch == 1
-    for key, value in chain.parameters().items():
-        assert abs(found.parameters[key] - value) <= TOL, key
-    maps = {j.joint: (j.coordinate, j.relative_to, j.sign) for j in md.joints}
-    assert maps == {"r": ("theta2", "", 1), "q": ("theta4", "theta2", 1), "slide": ("s", "", -1)}
-    assert md.stroke == pytest.approx((0.3, 0.5), abs=1e-12)  # ctrlrange, sign -1
-    assert md.loops[0].point == "P"
-    data = mujoco.MjData(rec.model)
-    adr, qpos = pose_qpos(rec.model, md, found.chain, np.linspace(*md.stroke, 7))
-    for qp in qpos:
-        data.qpos[adr] = qp
-        mujoco.mj_forward(rec.model, data)
-        assert float(np.max(np.abs(data.efc_pos[: data.ne]))) <= TOL
