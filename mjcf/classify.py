@@ -1,0 +1,141 @@
+"""Which analytic chain a loop (or two loops sharing a link) is, by topology alone, and its
+parameters measured in the chain's plane.
+
+A loop's pins in cycle order from the ground (`mjcf.tree.LoopPath`), the cut counted as a
+pin, give its kind: four hinges a four-bar (input: the actuated grounded hinge); three
+hinges and a slide between two of them a cylinder crank (3R1P type II); a slide on the
+ground and three hinges a slider-crank (3R1P type I); a cylinder crank and a four-bar
+sharing the cylinder crank's output link and its ground pivot a series (the excavator's
+bucket linkage). Anything else is refused with what was found: a kind is never guessed.
+
+Plane: normal to the hinge axes (the direction most of them point along), in-plane
+coordinates (e1, e2) from `mjcf.measure.plane_basis`, so a hinge turning its child
+counter-clockwise about the normal has sign +1. Link angles are the chain's coordinates:
+a hinge between parent link a and child link b measures angle(b) - angle(a), which is
+`pose[coordinate] - pose[relative_to]` with the links' coordinates below.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from analytic.cylinder_crank import CylinderCrank
+from analytic.four_bar import FourBar
+from analytic.slider_crank import SliderCrank
+from mjcf.constraints import FloatArray
+from mjcf.loop_geometry import Classified, Plane, measure_series, measure_simple
+from mjcf.tree import Cycle, LoopPath, Pin
+
+# Hand-written models carry 4-6 digits: an axis off the plane normal by up to ~1e-6 (sine)
+# is taken as parallel; beyond this the chain is spatial and refused.
+AXIS_TOL = 1e-6
+# The measured points of a recognised chain lie on its branch's analytic points to
+# round-off, or (site form, hand-written digits) to the loop's gap, ~1e-6 of its size; a
+# wrong branch or a chain the analytic form cannot hold is off by a link length.
+POINT_TOL = 1e-4  # relative to the chain's largest length
+
+
+def describe_loop(path: LoopPath, model: mujoco.MjModel) -> str:
+    """The loop in words: its ground and its pins in cycle order, each joint with its type
+    and the body it moves, e.g. "on 'world': hinge 'ja' (body 'a') - ... - the connect"."""
+
+    def name(obj: mujoco.mjtObj, i: int) -> str:
+        return mujoco.mj_id2name(model, obj, i) or f"#{i}"
+
+    words = []
+    for p in path.pins:
+        if p.joint < 0:
+            words.append("the connect")
+        else:
+            body = name(mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[p.joint]))
+            words.append(f"{p.type} {name(mujoco.mjtObj.mjOBJ_JOINT, p.joint)!r} (body {body!r})")
+    return f"on {name(mujoco.mjtObj.mjOBJ_BODY, path.ground)!r}: " + " - ".join(words)
+
+
+def _normal(pins: list[Pin]) -> FloatArray | str:
+    hinges = [p.axis for p in pins if p.type == "hinge"]
+    if not hinges:
+        return "no hinge"
+    n0 = hinges[0] / np.linalg.norm(hinges[0])
+    votes = sum(1 if float(a @ n0) > 0 else -1 for a in hinges)
+    n = n0 if votes >= 0 else -n0
+    for a in hinges:
+        if float(np.linalg.norm(np.cross(a, n))) > AXIS_TOL:
+            return "hinge axes that are not parallel (a spatial chain)"
+    for p in pins:
+        if p.type == "slide" and abs(float(p.axis @ n)) > AXIS_TOL:
+            return "a slide axis off the plane of the hinges"
+    return np.asarray(n, dtype=np.float64)
+
+
+def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cycle] | str:
+    """The kind of one loop and its cycle normalised for that kind, or why not. In a
+    `series` a four-bar's crank is the pivot it shares, oriented by the caller."""
+    types = [p.type for p in path.pins]
+    bad = [t for t in types if t not in ("hinge", "slide", "cut")]
+    if bad:
+        return f"a {bad[0]} joint on the loop (only hinges and slides make a planar chain)"
+    if path.multi_joint_bodies:
+        return "a body carrying more than one joint of the loop"
+    if len(types) != 4:
+        return f"{len(types)} pins and slides (the cut included); the chains known have 4"
+    cycle = Cycle(path.pins, path.links, path)
+    slides = [i for i, t in enumerate(types) if t == "slide"]
+    if not slides and series:
+        return FourBar.kind, cycle
+    if not slides:
+        grounded = [p.joint for p in (path.pins[0], path.pins[3]) if p.joint in actuated]
+        if len(grounded) != 1:
+            return (
+                "four hinges, but not exactly one actuated hinge on the ground to tell the "
+                "crank (the input) from the rocker"
+            )
+        return FourBar.kind, cycle if path.pins[0].joint in actuated else cycle.reversed()
+    if len(slides) > 1:
+        return f"{len(slides)} slides on one loop"
+    if slides[0] in (1, 2):  # between two hinges, neither on the ground
+        return CylinderCrank.kind, cycle if slides[0] == 2 else cycle.reversed()
+    return SliderCrank.kind, cycle if slides[0] == 3 else cycle.reversed()
+
+
+def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -> Classified | str:
+    """The chain formed by `paths` (one loop, or two sharing a link), or why it is none.
+    `actuated`: the joints an actuator drives (to find a four-bar's crank)."""
+    pins = [p for path in paths for p in path.pins]
+    n = _normal(pins)
+    if isinstance(n, str):
+        return n
+    shapes = []
+    for path in paths:
+        shape = _shape(path, actuated, series=len(paths) > 1)
+        if isinstance(shape, str):
+            return shape
+        shapes.append(shape)
+    if len(paths) > 2:
+        return f"{len(paths)} loops sharing joints; the series known is two loops"
+    # Seen from the side the hinges point to first; a chain whose analytic description
+    # exists only mirrored (a four-bar crank below its ground line, which FourBar's one
+    # input interval does not cover) is seen from the other side.
+    tried: list[Classified | str] = []
+    for normal in (n, -n):
+        plane = Plane(normal)
+        found = (
+            measure_simple(*shapes[0], plane, model)
+            if len(paths) == 1
+            else measure_series(shapes, plane, model)
+        )
+        if isinstance(found, Classified):
+            scale = max(abs(v) for k, v in found.parameters.items() if k != "alpha")
+            if found.branch_error <= POINT_TOL * scale:
+                return found
+        tried.append(found)
+    if isinstance(tried[0], str):
+        return tried[0]
+    best = min((t for t in tried if isinstance(t, Classified)), key=lambda t: t.branch_error)
+    gap = max(p.gap for p in paths)
+    return (
+        f"a {best.kind} {best.parameters} whose points match neither branch (nearest "
+        f"{best.branch_error:.3g} m off) seen from either side"
+        + (f"; its loop is open by {gap:.3g} m at qpos0" if gap > POINT_TOL * 1e-3 else "")
+    )
