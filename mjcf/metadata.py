@@ -29,6 +29,14 @@ class JointMap:
     offset: float  # analytic value - sign * qpos [rad or m]
     sign: int = 1  # analytic value = sign * qpos + offset
 
+    def analytic(self, qpos: Any) -> Any:
+        """The analytic value of the joint at `qpos` (scalar or array)."""
+        return self.sign * qpos + self.offset
+
+    def qpos_of(self, value: Any) -> Any:
+        """The qpos at which the joint has the analytic value `value`."""
+        return self.sign * (value - self.offset)
+
 
 @dataclass(frozen=True)
 class Loop:

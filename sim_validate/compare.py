@@ -115,8 +115,9 @@ def compare(
     """Simulated rate of every output joint against J(x) xdot from the analytic chain."""
     qadr, dadr = joint_columns(model, meta.input_joint)
     lo, hi = chain.input_range(branch=meta.branch)
-    x = wrap_input(chain, paired.qpos[:, qadr] + meta.joint(meta.input_joint).offset, lo)
-    xdot = paired.qvel[:, dadr]
+    inp = meta.joint(meta.input_joint)
+    x = wrap_input(chain, inp.analytic(paired.qpos[:, qadr]), lo)
+    xdot = inp.sign * paired.qvel[:, dadr]  # rates in the analytic coordinates' sense
     outside = (x < lo) | (x > hi)
     excluded = singular_mask(chain, x, meta.branch) & ~outside
     settling = paired.time < SETTLE_TIME
@@ -133,7 +134,7 @@ def compare(
         jmap = meta.joint(name)
         ratio = analytic_ratio(chain, jac, jmap)
         predicted = np.where(predictable, ratio * xdot, 0.0)
-        simulated = paired.qvel[:, joint_columns(model, name)[1]]
+        simulated = jmap.sign * paired.qvel[:, joint_columns(model, name)[1]]
         peak = float(np.max(np.abs(simulated[judged]), initial=0.0))
         # Shown wherever a prediction exists (the start-up transient too), judged on
         # `judged` samples only.
@@ -167,6 +168,6 @@ def _pose_deviation(
         if model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
             continue
         analytic = pose[j.coordinate] - (pose[j.relative_to] if j.relative_to else 0.0)
-        simulated = paired.qpos[:, int(model.jnt_qposadr[jid])] + j.offset
+        simulated = j.analytic(paired.qpos[:, int(model.jnt_qposadr[jid])])
         worst = np.maximum(worst, np.abs(wrap_angle(simulated - analytic)))
     return np.where(inside, worst, 0.0)

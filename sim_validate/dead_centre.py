@@ -116,15 +116,15 @@ def dead_centre_run(
     reference = crank_profile(theta0, 2 * dead - theta0, scenario)
     aid = model.nu - 1  # the servo just added
     ctrl = np.zeros((scenario.nstep, model.nu))
-    ctrl[:, aid] = reference - crank.offset
+    ctrl[:, aid] = crank.qpos_of(reference)
     (traj,) = simulate_batch([model], [ctrl])
     paired = pair(traj.time, traj.qpos, traj.qvel, pairing_rule(model))
     qc, dc = joint_columns(model, crank.joint)
     qs, ds = joint_columns(model, slide.joint)
-    theta2 = paired.qpos[:, qc] + crank.offset
-    theta2dot = paired.qvel[:, dc]
-    s = paired.qpos[:, qs] + slide.offset
-    sdot = paired.qvel[:, ds]
+    theta2 = crank.analytic(paired.qpos[:, qc])
+    theta2dot = crank.sign * paired.qvel[:, dc]
+    s = slide.analytic(paired.qpos[:, qs])
+    sdot = slide.sign * paired.qvel[:, ds]
     predicted = chain.throw_rate(theta2) * theta2dot
     t = paired.time
     judged = t >= SETTLE_TIME  # the start-up transient, as in every scenario

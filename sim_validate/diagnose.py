@@ -86,7 +86,9 @@ def compliance_share(
                 continue
             ratio = float(np.asarray(analytic_ratio(chain, jac, meta.joint(rate.joint)))[i])
             _, d_out = joint_columns(model, rate.joint)
-            explained = max(explained, abs(normal[d_out] - ratio * normal[d_in]) / peak)
+            n_out = meta.joint(rate.joint).sign * normal[d_out]
+            n_in = meta.joint(meta.input_joint).sign * normal[d_in]
+            explained = max(explained, abs(n_out - ratio * n_in) / peak)
     return min(1.0, explained / comparison.error)
 
 

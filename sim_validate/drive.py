@@ -94,8 +94,8 @@ def controls(
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     joint = meta.joint(meta.input_joint)
     gear = float(model.actuator_gear[aid, 0])
-    length = gear * (plan.x - joint.offset)  # the actuator's length L = gear * qpos
-    rate = gear * plan.xdot
+    length = gear * joint.qpos_of(plan.x)  # the actuator's length L = gear * qpos
+    rate = gear * joint.sign * plan.xdot
     k = float(model.actuator_gainprm[aid, 0])
     b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
     ctrl = np.zeros((len(plan.x), model.nu))
@@ -146,8 +146,8 @@ def joint_shortfall(model: mujoco.MjModel, meta: ModelMetadata, plan: Plan) -> s
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
     if not model.jnt_limited[jid]:
         return ""
-    offset = meta.joint(meta.input_joint).offset
-    lo, hi = (float(v) + offset for v in model.jnt_range[jid])
+    joint = meta.joint(meta.input_joint)
+    lo, hi = sorted(float(joint.analytic(v)) for v in model.jnt_range[jid])
     if lo <= plan.span[0] and plan.span[1] <= hi:
         return ""
     return (

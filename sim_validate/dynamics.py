@@ -149,7 +149,7 @@ def tracking_of(subject: Subject, run: ScenarioRun) -> dict[str, float]:
         run.model.jnt_qposadr[mujoco.mj_name2id(run.model, mujoco.mjtObj.mjOBJ_JOINT, out.joint)]
     )
     n = len(run.paired.time)
-    simulated = run.paired.qpos[:, qadr] + out.offset
+    simulated = out.analytic(run.paired.qpos[:, qadr])
     diff = simulated - run.plan.output[:n]
     if chain.output_unit == "rad":
         diff = wrap_angle(diff)

@@ -69,6 +69,7 @@ def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[
         raise mobility_error(int(mob[i]), model.nv, where=f"input {xs[i]:.6g}")
     findings: list[str] = []
     worst: dict[str, float] = {}
+    sign_in = meta.joint(meta.input_joint).sign
     locked = null[:, din] == 0.0
     if np.any(locked):
         findings.append(
@@ -77,7 +78,8 @@ def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[
         worst["input"] = np.inf
     moving = null[~locked]
     for name in meta.output_joints:
-        model_ratio = moving[:, joint_columns(model, name)[1]] / moving[:, din]
+        d_out = joint_columns(model, name)[1]
+        model_ratio = meta.joint(name).sign * moving[:, d_out] / (sign_in * moving[:, din])
         analytic = ratios[name][~locked]
         scale = float(np.max(np.abs(ratios[name])))
         err = np.abs(model_ratio - analytic) / (scale if scale > 0 else 1.0)

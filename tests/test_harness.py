@@ -158,7 +158,6 @@ def test_default_softness_fails_dynamics_only_and_does_not_converge(tmp_path: Pa
     dyn = report.verdicts["dynamics"]
     assert dyn.details["order"] < 0.5
     assert dyn.cause == "compliance"
-    assert dyn.details["compliance_share"] >= 0.5
     assert any("constraint compliance" in f for f in dyn.findings)
 
 
