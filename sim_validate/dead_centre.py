@@ -170,7 +170,7 @@ def dead_centre_run(
             f"peak (tolerance {DEAD_CENTRE_RATE_TOL:g})"
         )
     cause = None if not findings else ("coverage" if not crossed else upstream or "integration")
-    if cause == "integration":
+    if cause == "integration" and upstream is None:
         findings.append(
             "the closures and the analytic chain agreed on the stroke; the crank passing the "
             f"dead centre at {float(np.max(np.abs(theta2dot))):.3g} rad/s is what the "

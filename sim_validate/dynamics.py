@@ -300,10 +300,11 @@ def _rate_failure(
     damping = implicit_damping(run.model, subject.drive.actuator)
     if not clamp and ((share >= COMPLIANCE_SHARE and not damping) or order < MIN_CONVERGENCE_ORDER):
         return [
-            f"{head}; the loop closures' own violation explains {share:.0%} of it and the "
-            f"error shrinks with order {order:.2f} over dt/2: constraint compliance, the "
-            f"equalities are too soft for the mechanism; stiffen them, e.g. {STIFF_CLOSURE} "
-            "(tuned for dt <= 1 ms: scale solref's k by 1/dt^2 and b by 1/dt)"
+            f"{head}; the loop closures' own violation explains {share:.0%} of it, and halving "
+            f"the step changes it by 2^-{order:.2f} (an error that does not shrink with the "
+            "step is the model's): constraint compliance, the equalities are too soft for the "
+            f"mechanism; stiffen them, e.g. {STIFF_CLOSURE} (tuned for dt <= 1 ms: scale "
+            "solref's k by 1/dt^2 and b by 1/dt)"
         ], "compliance"
     why = (
         clamp

@@ -10,6 +10,7 @@ its kind's record names (the dead-centre run of a cylinder crank).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -51,12 +52,11 @@ def judge(
     one by one to name it)."""
     verdicts: list[dict[str, Verdict]] = []
     for s in subjects:
-        verdicts.append(
-            {
-                "geometry": geometry_verdict(s),
-                "kinematics": kinematics_verdict(s.model, s.meta, s.chain),
-            }
-        )
+        geometry = geometry_verdict(s)
+        kinematics = kinematics_verdict(s.model, s.meta, s.chain)
+        if not geometry.passed and not kinematics.passed:  # the ratio follows the links
+            kinematics = dataclasses.replace(kinematics, cause=geometry.cause)
+        verdicts.append({"geometry": geometry, "kinematics": kinematics})
     resolved = [scenario.at(float(s.model.opt.timestep)) for s in subjects]
     runs = _stroke_runs(subjects, resolved, nthread)
     half = _stroke_runs(subjects, [sc.halved() for sc in resolved], nthread)

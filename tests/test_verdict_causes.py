@@ -1,0 +1,217 @@
+"""Verdicts that cannot pass on nothing or fail a correct model: copies of the bundled models
+altered with MjSpec (as their users alter them), each judged with the right answer and cause.
+
+Physics that does not change the kinematics passes; a drive that cannot sweep the stroke
+fails `coverage`; softened closures fail `compliance`; a timestep too large for the closure
+fails `integration`; a wrong link fails `geometry` with no compliance advice.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import pytest
+
+from mjcf.builder import new_model
+from mjcf.bundled import BUNDLED
+from mjcf.errors import MetadataError
+from mjcf.xml_writer import to_xml
+from sim_validate.scenario import Scenario
+from sim_validate.validate import ModelReport, validate_model
+
+Edit = Callable[[mujoco.MjSpec], None]
+
+
+def _altered(tmp_path: Path, name: str, edit: Edit, tag: str) -> Path:
+    spec = mujoco.MjSpec.from_file(str(BUNDLED[name].path))
+    edit(spec)
+    path = tmp_path / f"{name}-{tag}.xml"
+    path.write_text(to_xml(spec, {}))
+    return path
+
+
+def _gear2(spec: mujoco.MjSpec) -> None:
+    spec.actuators[0].gear[0] = 2.0
+
+
+def _narrow_ctrlrange(spec: mujoco.MjSpec) -> None:
+    act = spec.actuators[0]
+    lo, hi = act.ctrlrange
+    act.ctrlrange = [lo, lo + 0.5 * (hi - lo)]
+
+
+def _damping(spec: mujoco.MjSpec) -> None:
+    for j in spec.joints:
+        if j.type == mujoco.mjtJoint.mjJNT_HINGE:
+            j.damping[0] = 10.0
+
+
+def _armature(spec: mujoco.MjSpec) -> None:
+    for j in spec.joints:
+        j.armature = 0.05
+
+
+def _springs(spec: mujoco.MjSpec) -> None:
+    for j in spec.joints:
+        if j.type == mujoco.mjtJoint.mjJNT_HINGE:
+            j.stiffness[0] = 5.0
+            j.springref = 0.3
+
+
+def _frictionloss(spec: mujoco.MjSpec) -> None:
+    for j in spec.joints:
+        j.frictionloss = 0.5
+
+
+def _integrator(which: mujoco.mjtIntegrator) -> Edit:
+    def edit(spec: mujoco.MjSpec) -> None:
+        spec.option.integrator = which
+
+    return edit
+
+
+def _velocity_servo(spec: mujoco.MjSpec) -> None:
+    act = spec.actuators[0]
+    act.set_to_velocity(kv=abs(float(act.biasprm[2])))
+
+
+def _motor(spec: mujoco.MjSpec) -> None:
+    spec.actuators[0].set_to_motor()
+
+
+def _own_timestep(spec: mujoco.MjSpec) -> None:
+    spec.option.timestep = 5e-4
+
+
+def _solref(spec: mujoco.MjSpec) -> None:
+    for e in spec.equalities:
+        e.solref = [0.02, 1.0]  # MuJoCo's default, solimp kept at 0.9999
+
+
+def _solimp(spec: mujoco.MjSpec) -> None:
+    for e in spec.equalities:
+        e.solimp = [0.5, 0.6, 0.001, 0.5, 2.0]  # solref kept
+
+
+def _both(spec: mujoco.MjSpec) -> None:
+    for e in spec.equalities:
+        e.solref = [0.02, 1.0]
+        e.solimp = [0.9, 0.95, 0.001, 0.5, 2.0]  # MuJoCo's defaults
+
+
+def _timestep_too_large(spec: mujoco.MjSpec) -> None:
+    # A closure in the standard form at 5 ms, run at 4 ms: MuJoCo's refsafe raises the time
+    # constant to 2 dt = 8 ms, softer than written, by the timestep.
+    spec.option.timestep = 4e-3
+    for e in spec.equalities:
+        e.solref = [0.005, 1.0]
+
+
+def _verdicts(report: ModelReport) -> dict[str, tuple[bool, str | None]]:
+    return {k: (v.passed, v.cause) for k, v in report.verdicts.items()}
+
+
+CORRECT: list[tuple[str, Edit, str]] = [
+    ("cylinder-crank", _damping, "damping"),
+    ("excavator", _damping, "damping"),
+    ("cylinder-crank", _armature, "armature"),
+    ("cylinder-crank", _springs, "springs"),
+    ("four-bar", _springs, "springs"),
+    ("cylinder-crank", _frictionloss, "frictionloss"),
+    ("cylinder-crank", _integrator(mujoco.mjtIntegrator.mjINT_IMPLICITFAST), "implicitfast"),
+    ("slider-crank", _integrator(mujoco.mjtIntegrator.mjINT_IMPLICITFAST), "implicitfast"),
+    ("cylinder-crank", _integrator(mujoco.mjtIntegrator.mjINT_RK4), "rk4"),
+    ("excavator", _integrator(mujoco.mjtIntegrator.mjINT_RK4), "rk4"),
+    ("cylinder-crank", _velocity_servo, "velocity-servo"),
+    ("four-bar", _motor, "motor"),
+    ("cylinder-crank", _own_timestep, "own-timestep"),
+]
+
+
+@pytest.mark.parametrize(("name", "edit", "tag"), CORRECT, ids=[f"{n}-{t}" for n, _, t in CORRECT])
+def test_physics_that_keeps_the_kinematics_passes(
+    tmp_path: Path, name: str, edit: Edit, tag: str
+) -> None:
+    report = validate_model(_altered(tmp_path, name, edit, tag))
+    assert report.passed, report.explain()
+    dyn = report.verdicts["dynamics"]
+    assert dyn.coverage["planned_fraction"] >= 0.9
+    assert dyn.coverage["judged_samples"] >= 200
+
+
+def test_the_models_own_timestep_is_used(tmp_path: Path) -> None:
+    report = validate_model(_altered(tmp_path, "cylinder-crank", _own_timestep, "dt"))
+    assert report.verdicts["dynamics"].details["timestep"] == 5e-4
+    asked = validate_model(
+        _altered(tmp_path, "cylinder-crank", _own_timestep, "dt2"),
+        scenario=Scenario(timestep=1e-3),
+    )
+    assert asked.verdicts["dynamics"].details["timestep"] == 1e-3
+
+
+def test_a_short_duration_passes_correct_models() -> None:
+    for model in BUNDLED.values():
+        report = validate_model(model.path, scenario=Scenario(duration=0.5))
+        assert report.passed, report.explain()
+
+
+@pytest.mark.parametrize("name", ["excavator", "four-bar", "cylinder-crank"])
+def test_a_gear_the_ctrlrange_was_not_scaled_for_fails_coverage(tmp_path: Path, name: str) -> None:
+    report = validate_model(_altered(tmp_path, name, _gear2, "gear2"))
+    dyn = report.verdicts["dynamics"]
+    assert (dyn.passed, dyn.cause) == (False, "coverage")
+    assert dyn.coverage["planned_fraction"] < 0.9
+    assert any("gear 2" in f and "ctrlrange" in f for f in dyn.findings)
+
+
+def test_a_ctrlrange_narrower_than_the_stroke_fails_coverage(tmp_path: Path) -> None:
+    report = validate_model(_altered(tmp_path, "cylinder-crank", _narrow_ctrlrange, "narrow"))
+    dyn = report.verdicts["dynamics"]
+    assert (dyn.passed, dyn.cause) == (False, "coverage")
+
+
+def test_an_output_equal_to_the_input_is_refused(tmp_path: Path) -> None:
+    def output_is_input(spec: mujoco.MjSpec) -> None:
+        spec.text("sim_validate:output_joints").data = "piston_slide"
+
+    path = _altered(tmp_path, "cylinder-crank", output_is_input, "same")
+    with pytest.raises(MetadataError, match="is the input joint"):
+        validate_model(path)
+
+
+@pytest.mark.parametrize(
+    ("edit", "tag"), [(_solref, "solref"), (_solimp, "solimp"), (_both, "both")]
+)
+def test_softened_closures_fail_with_compliance(tmp_path: Path, edit: Edit, tag: str) -> None:
+    report = validate_model(_altered(tmp_path, "cylinder-crank", edit, tag))
+    verdicts = _verdicts(report)
+    assert verdicts["geometry"] == (True, None) and verdicts["kinematics"] == (True, None)
+    assert verdicts["dynamics"] == (False, "compliance")
+    assert any("too soft" in f for f in report.verdicts["dynamics"].findings)
+
+
+def test_a_timestep_too_large_for_the_closure_fails_with_integration(tmp_path: Path) -> None:
+    report = validate_model(_altered(tmp_path, "cylinder-crank", _timestep_too_large, "dt"))
+    dyn = report.verdicts["dynamics"]
+    assert (dyn.passed, dyn.cause) == (False, "integration")
+    assert any("reduce the timestep" in f for f in dyn.findings)
+
+
+def test_a_link_one_percent_long_fails_geometry_without_compliance_advice(
+    tmp_path: Path,
+) -> None:
+    """A model of a crank 1 % longer than its metadata declares (the builder's, l2 = 0.303 m
+    against a declared 0.3 m)."""
+    b = BUNDLED["cylinder-crank"]
+    built = new_model(b.kind, {**b.parameters, "l2": 0.303}, branch=b.branch, stroke=b.stroke)
+    built.spec.numeric("sim_validate:parameter:l2").data = [0.3]
+    path = tmp_path / "long.xml"
+    path.write_text(to_xml(built.spec, {}))
+    report = validate_model(path)
+    geo = report.verdicts["geometry"]
+    assert (geo.passed, geo.cause) == (False, "geometry")
+    for v in report.verdicts.values():
+        assert v.cause in (None, "geometry"), (v.name, v.cause)
+        assert not any("solref" in f or "too soft" in f for f in v.findings), v.findings
