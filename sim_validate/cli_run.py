@@ -29,8 +29,8 @@ EXIT_PASSED, EXIT_FAILED = 0, 1
 ORDER_LEGEND = (
     "(order p): the dynamics error's order of convergence, p = log2(error at dt / error at\n"
     "  dt/2), from the run repeated at dt/2: p ~ 1-2 is integration error (a smaller --dt\n"
-    "  helps); p ~ 0, an error that does not shrink with the step, is a model fault\n"
-    "  (constraint compliance)"
+    "  helps); p ~ 0, an error that does not shrink with the step, is a model fault; a\n"
+    "  failed verdict names its cause, measured (see the README's causes)"
 )
 
 
@@ -150,18 +150,26 @@ def check_command(args: argparse.Namespace) -> int:
 
     path = Path(args.model)
     refs = [ModelRef(model_name(path), path)]
-    (report,) = run_models(refs, scenario=scenario, out=args.out, writer=writer)
+    reports = run_models(refs, scenario=scenario, out=args.out, writer=writer)
+    passed = all(r.passed for r in reports)
     if args.json:
-        sys.stdout.write(to_json_text(summary_document([report], scenario)))
-        return EXIT_PASSED if report.passed else EXIT_FAILED
-    _print_table([report])
-    if report.passed:
-        print(
-            f"{path}: the model reproduces the {report.kind} it declares "
-            "(geometry, kinematics and dynamics agree with the analytic chain)"
-        )
-    else:
-        print(f"{path}: the model does NOT reproduce the {report.kind} it declares:")
-        print(report.explain())
-    print(_closing_lines(args.out, [report]))
-    return EXIT_PASSED if report.passed else EXIT_FAILED
+        sys.stdout.write(to_json_text(summary_document(reports, scenario)))
+        return EXIT_PASSED if passed else EXIT_FAILED
+    if reports[0].found:
+        print(f"{path}: found {reports[0].found}")
+    for difference in reports[0].differences:
+        print(f"{path}: its metadata and the model differ: {difference}")
+    _print_table(reports)
+    for r in reports:
+        what = f"the {r.kind}" + (f" '{r.chain['name']}'" if r.chain else "")
+        claim = "it declares" if not r.found else "found in it"
+        if r.passed:
+            print(
+                f"{r.path}: the model reproduces {what} {claim} (geometry, kinematics and "
+                "dynamics agree with the analytic chain)"
+            )
+        else:
+            print(f"{r.path}: the model does NOT reproduce {what} {claim}:")
+            print(r.explain())
+    print(_closing_lines(args.out, reports))
+    return EXIT_PASSED if passed else EXIT_FAILED

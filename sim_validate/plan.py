@@ -55,6 +55,11 @@ INTEGRATION_BUDGET = DYNAMICS_TOL / 10
 # quarter of the stroke would judge too little of the mechanism.
 MIN_EXCURSION = 0.25
 
+# Times at which the plan is solved (then interpolated to every step): over a 2 s plan one
+# point per 5 ms, where the planned input's curvature leaves a linear interpolation within
+# ~1e-6 of the stroke.
+PLAN_POINTS = 401
+
 # Distance kept from every singular input, as a fraction of the input range: twice the
 # neighbourhood whose samples are not judged, so that the planned motion is judged whole.
 CLEARANCE = 2 * SINGULAR_NEIGHBOURHOOD
@@ -160,11 +165,14 @@ def plan_drive(
         ends = [far, near]
     bound = rate_bound(model)
     hinges = [j for j in meta.joints if _is_hinge(model, j.joint)]
+    # The plan is solved on a grid of PLAN_POINTS times and interpolated to the steps: the
+    # inverse displacement costs a few closed-form evaluations per point, and a reference
+    # needs no more resolution (the verdicts judge the simulated motion, not the plan).
+    tc = np.linspace(min(0.0, float(t[0])), float(t[-1]), PLAN_POINTS)
 
-    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
-        waypoints = [theta0, *(theta0 + scale * (e - theta0) for e in ends)]
-        waypoints = [float(w) for w in waypoints]
-        out, rate = _legs(t, waypoints, moving)
+    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        waypoints = [float(theta0 + scale * (e - theta0)) for e in (theta0, *ends)]
+        out, rate = _legs(tc, waypoints, moving)
         x = omap.input(out)
         jac = chain.jacobian(x, branch=branch)
         xdot = rate / jac[chain.output_name]
@@ -172,15 +180,16 @@ def plan_drive(
             (float(np.max(np.abs(analytic_ratio(chain, jac, j) * xdot))) for j in hinges),
             default=0.0,
         )
-        return x, xdot, out, rate, peak
+        return x, xdot, out, peak
 
     scale = 1.0
-    x, xdot, out, _, peak = build(scale)
+    xc, xdotc, outc, peak = build(scale)
     for _ in range(4):  # the peak scales about linearly with the excursion
         if peak <= bound or scale <= MIN_EXCURSION:
             break
         scale = max(MIN_EXCURSION, scale * 0.98 * bound / peak)
-        x, xdot, out, _, peak = build(scale)
+        xc, xdotc, outc, peak = build(scale)
+    x, xdot, out = (np.interp(t, tc, v) for v in (xc, xdotc, outc))
     return Plan(
         x=x,
         xdot=xdot,

@@ -21,6 +21,7 @@ from mjcf.atomic import OutputError, check_output_dir
 from mjcf.bundled import BUNDLED, bundled_path
 from sim_validate import pipeline
 from sim_validate.errors import UsageError
+from sim_validate.found import Found
 from sim_validate.outputs import OutputWriter, Pending
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject
@@ -68,26 +69,28 @@ def run_models(
 ) -> list[ModelReport]:
     """Validate each model in turn; with `out`, write its outputs (through `writer`, made
     here if not given, and closed here in every case) and the summary. Every model is
-    read once and checked first (prepare_file), so a bad one writes nothing at all."""
+    read once and checked first (prepare_file), so a bad one writes nothing at all; a
+    model of several chains gives a report per chain."""
     progress: _Progress | None = None
     try:
-        subjects = [
+        found = [
             prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
             for r in refs
         ]
+        subjects = [(f, s) for f in found for s in f.subjects]
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write
-            return [_validate(s, scenario) for s in subjects]
+            return [_validate(s, scenario, f) for f, s in subjects]
         with contextlib.suppress(OSError):  # an unusable path is diagnosed just below
             out.mkdir(parents=True, exist_ok=True)
         check_output_dir(out)
-        _check_targets(out, refs)
+        _check_targets(out, [s.name for _, s in subjects])
         writer = writer or OutputWriter()
         writer.warm_up()
         progress = _Progress(out, scenario)
-        for subject in subjects:
-            report = _validate(subject, scenario)
+        for f, subject in subjects:
+            report = _validate(subject, scenario, f)
             progress.add(report, writer.submit(out, report.name, report.traces, report.singular))
         return progress.wait()
     except BaseException:
@@ -102,19 +105,19 @@ def run_models(
             writer.close()
 
 
-def _validate(subject: Subject, scenario: Scenario) -> ModelReport:
+def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:
     t = time.perf_counter()
     (judgement,) = pipeline.judge([subject], scenario)
-    report = report_of(subject, judgement, scenario)
+    report = report_of(subject, judgement, scenario, found)
     return dataclasses.replace(report, timings={"verdicts": time.perf_counter() - t})
 
 
-def _check_targets(out: Path, refs: Sequence[ModelRef]) -> None:
+def _check_targets(out: Path, names: Sequence[str]) -> None:
     """OutputError before anything runs if an output's name is taken by a directory: the
     recording and the plot of a model are written in parallel, so finding it when the
     file is renamed into place would leave the model's other file behind."""
-    names = ["summary.json"] + [f"{r.name}{ext}" for r in refs for ext in (".rrd", ".png")]
-    for name in names:
+    files = ["summary.json"] + [f"{n}{ext}" for n in names for ext in (".rrd", ".png")]
+    for name in files:
         if (out / name).is_dir():
             raise OutputError(
                 f"cannot write '{out / name}': a directory has that name; remove it or "

@@ -70,19 +70,21 @@ def prepare(
     scenario: Scenario,
     chain: Chain[Any] | None = None,
     drawing: bool = True,
+    metadata: ModelMetadata | None = None,
 ) -> Subject:
     """Compile `spec` (left unchanged) with the harness's sensors (`drawing`: every site and
     body, for the recording; else the loop sites only), read its metadata and run the
     pre-checks (module docstring). `chain`: compare against this chain instead of the one
-    the metadata declares (to test a new formula). Raises a SimValidateError subclass
-    naming the problem."""
+    the metadata declares (to test a new formula). `metadata`: the chain mapping to use
+    instead of the model's own fields (one recognised chain's, `sim_validate.found`).
+    Raises a SimValidateError subclass naming the problem."""
     try:
         instrumented = instrument(spec.copy(), drawing=drawing)
     except SimValidateError:
         raise
     except ValueError as exc:  # MuJoCo's compile error
         raise ModelCompileError(f"MuJoCo cannot compile {where!r}: {str(exc).strip()}") from exc
-    loaded = validate(instrumented.model, path=where)
+    loaded = validate(instrumented.model, path=where, metadata=metadata)
     meta = loaded.metadata
     chain = chain if chain is not None else make_chain(meta.kind, meta.parameters)
     _check_assembled(instrumented.model, meta, where)
@@ -96,7 +98,7 @@ def prepare(
         driven = spec.copy()
         add_harness_servo(driven, instrumented.model, meta)
         instrumented = instrument(driven, drawing=drawing)
-        loaded = validate(instrumented.model, path=where)
+        loaded = validate(instrumented.model, path=where, metadata=metadata)
     return Subject(name, where, spec, instrumented, loaded, chain, drive)
 
 

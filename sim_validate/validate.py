@@ -18,13 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from analytic.chain import Chain
-from mjcf.loader import load_spec
+from mjcf.errors import ModelError
 from sim_validate import pipeline
 from sim_validate.compare import pairing_rule
+from sim_validate.found import Found, subjects_of_file
 from sim_validate.pipeline import Judgement
 from sim_validate.scenario import Scenario
 from sim_validate.singular import singular_inputs
-from sim_validate.subject import Subject, prepare
+from sim_validate.subject import Subject
 from sim_validate.trace import Trace
 from sim_validate.verdict import Verdict
 
@@ -43,6 +44,11 @@ class ModelReport:
     timings: dict[str, float] = field(default_factory=dict)  # [s], not part of the verdict
     traces: tuple[Trace, ...] = ()
     singular: dict[str, float] = field(default_factory=dict)  # label -> singular input
+    # What recognition found in a model the suite did not build (sim_validate.found): the
+    # file's chains in words, this chain's entry, and declared-vs-found differences.
+    found: str = ""
+    chain: dict[str, Any] = field(default_factory=dict)
+    differences: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -74,6 +80,9 @@ class ModelReport:
             "excluded_singular_samples": dyn.details.get("excluded_singular_samples") if dyn else 0,
             "pairing": self.pairing,
             "outputs": dict(self.outputs),
+            "found": self.found or None,
+            "chain": dict(self.chain) or None,
+            "metadata_differences": list(self.differences),
         }
 
 
@@ -89,23 +98,24 @@ def prepare_file(
     name: str | None = None,
     chain: Chain[Any] | None = None,
     drawing: bool = True,
-) -> Subject:
-    """Read the model file once and prepare it for judging (`sim_validate.subject.prepare`:
-    the loader's checks, assembly, mobility, the scenario's target). Raises a
-    SimValidateError subclass naming the problem."""
+) -> Found:
+    """Read the model file once and prepare its subjects for judging: the chain it
+    declares, or each chain found in it (`sim_validate.found`), every pre-check run.
+    Raises a SimValidateError subclass naming the problem."""
     path = Path(path)
-    return prepare(
-        load_spec(path),
-        name=name or model_name(path),
-        where=str(path),
-        scenario=scenario,
-        chain=chain,
-        drawing=drawing,
+    return subjects_of_file(
+        path, name=name or model_name(path), scenario=scenario, chain=chain, drawing=drawing
     )
 
 
-def report_of(subject: Subject, judgement: Judgement, scenario: Scenario) -> ModelReport:
-    """The report of one judged subject."""
+def report_of(
+    subject: Subject, judgement: Judgement, scenario: Scenario, found: Found | None = None
+) -> ModelReport:
+    """The report of one judged subject (of `found`, what its file holds)."""
+    entry: dict[str, Any] = {}
+    if found is not None and found.document:
+        index = found.subjects.index(subject)
+        entry = found.document["chains"][index]
     return ModelReport(
         name=subject.name,
         path=subject.where,
@@ -115,7 +125,40 @@ def report_of(subject: Subject, judgement: Judgement, scenario: Scenario) -> Mod
         pairing=pairing_rule(subject.model),
         traces=judgement.traces,
         singular=singular_inputs(subject.chain, subject.meta.branch),
+        found=found.description if found is not None else "",
+        chain=entry,
+        differences=found.differences if found is not None else (),
     )
+
+
+def validate_file(
+    path: str | Path,
+    *,
+    scenario: Scenario | None = None,
+    out: str | Path | None = None,
+    name: str | None = None,
+    chain: Chain[Any] | None = None,
+    drawing: bool = True,
+) -> list[ModelReport]:
+    """Every verdict on every chain of the model file `path`: one report for a model of
+    one chain, one per chain found in a model of several (see validate_model)."""
+    scenario = scenario or Scenario()
+    t0 = time.perf_counter()
+    found = prepare_file(
+        path, scenario=scenario, name=name, chain=chain, drawing=drawing or out is not None
+    )
+    load = time.perf_counter() - t0
+    reports = []
+    for subject in found.subjects:
+        t1 = time.perf_counter()
+        (judgement,) = pipeline.judge([subject], scenario)
+        report = report_of(subject, judgement, scenario, found)
+        timings = {"load": load, "verdicts": time.perf_counter() - t1}
+        report = dataclasses.replace(report, timings=timings)
+        if out is not None:
+            report = write_outputs(report, Path(out))
+        reports.append(report)
+    return reports
 
 
 def validate_model(
@@ -127,7 +170,8 @@ def validate_model(
     chain: Chain[Any] | None = None,
     drawing: bool = True,
 ) -> ModelReport:
-    """Run every verdict on the model file `path` and return the report.
+    """Run every verdict on the model file `path`, a model of one chain (declared in its
+    metadata, or the one chain found in it), and return the report.
 
     `scenario`: the drive (default: Scenario()). `out`: a directory for NAME.rrd and
     NAME.png (None: write nothing). `chain`: the analytic chain to compare against; by
@@ -135,21 +179,18 @@ def validate_model(
     `drawing`: sense every site so that the traces can draw the mechanism (forced on with
     `out`); off, only the loop sites are sensed, which is cheaper per step.
     Raises a SimValidateError subclass for a model that cannot be validated at all (bad
-    file, bad metadata); a model that validates but disagrees gets failed verdicts.
+    file, bad metadata, several chains: use validate_file); a model that validates but
+    disagrees gets failed verdicts.
     """
-    scenario = scenario or Scenario()
-    t0 = time.perf_counter()
-    subject = prepare_file(
-        path, scenario=scenario, name=name, chain=chain, drawing=drawing or out is not None
+    reports = validate_file(
+        path, scenario=scenario, out=out, name=name, chain=chain, drawing=drawing
     )
-    t1 = time.perf_counter()
-    (judgement,) = pipeline.judge([subject], scenario)
-    report = report_of(subject, judgement, scenario)
-    timings = {"load": t1 - t0, "verdicts": time.perf_counter() - t1}
-    report = dataclasses.replace(report, timings=timings)
-    if out is not None:
-        report = write_outputs(report, Path(out))
-    return report
+    if len(reports) != 1:
+        raise ModelError(
+            f"{str(path)!r} holds {len(reports)} chains ({', '.join(r.name for r in reports)}); "
+            "validate_file(path) returns a report for each"
+        )
+    return reports[0]
 
 
 def write_outputs(report: ModelReport, out: Path) -> ModelReport:

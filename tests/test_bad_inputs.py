@@ -102,7 +102,10 @@ Breakage = Callable[[str], tuple[str, tuple[str, ...]]]
 
 
 def _no_metadata(t: str) -> tuple[str, tuple[str, ...]]:
-    return drop_element(t, "custom"), ("no sim_validate metadata", "sim_validate:kind")
+    # No metadata is no longer bad input (the chain is recognised, tests/test_recognise*):
+    # no metadata and no closed loop is.
+    bare = drop_element(drop_element(t, "custom"), "equality")
+    return bare, ("no chain the suite can recognise", "carries no sim_validate metadata")
 
 
 def _unknown_joint(t: str) -> tuple[str, tuple[str, ...]]:

@@ -1,0 +1,149 @@
+"""From a model file to the subjects the pipeline judges: the chain its metadata declares,
+or every chain found in it when it declares none (or several).
+
+A model carrying the single-chain metadata the builder writes is one subject, as before;
+its metadata is then also checked against what `mjcf.recognise` finds in the model, and
+each difference is named. Any other model, the ones the suite did not build, is recognised
+(`mjcf.recognise`): each chain found becomes a subject of its own, judged on a copy of the
+model in which every joint outside the chain is held at its initial value by a joint
+equality added for the run (a free joint by a weld), and every actuator but the chain's own
+is removed, so that the chain is a mechanism of mobility one and the verdicts apply to it
+unchanged: the kinematics verdict takes the null space with the other inputs held, the
+dynamics verdict drives this chain's input while the others stay put.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+
+from analytic.chain import Chain
+from analytic.errors import SimValidateError
+from mjcf.annotate import compare_declared, describe, recognition_json
+from mjcf.custom_fields import has_metadata, read_chains
+from mjcf.errors import ModelCompileError, ModelGeometryError
+from mjcf.loader import load_spec
+from mjcf.metadata import ModelMetadata
+from mjcf.recognise import Recognition, recognise
+from sim_validate.scenario import Scenario
+from sim_validate.subject import Subject, prepare
+
+HOLD_PREFIX = "sim_validate:hold:"
+
+# The holds' impedance: the direct form solref = (-k, -b) of the builder's loop closures
+# (mjcf.builder.SOLREF, k dt^2 = 1.5, b dt = 0.5 at dt = 1 ms), scaled to the model's
+# timestep so that the hold is as stiff, and as stable, at any dt.
+HOLD_KAPPA, HOLD_BETA = 1.5, 0.5
+HOLD_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class Found:
+    """What a model file holds, as the harness judges it."""
+
+    subjects: list[Subject]
+    description: str = ""  # in words, what recognition found ("" for a declared chain)
+    document: dict[str, Any] = field(default_factory=dict)  # the same, as JSON
+    differences: tuple[str, ...] = ()  # declared metadata vs what was found
+
+
+def _declared_single(spec: mujoco.MjSpec, where: str) -> bool:
+    """Whether the model carries the single-chain metadata layout."""
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise ModelCompileError(f"MuJoCo cannot compile {where!r}: {str(exc).strip()}") from exc
+    if not has_metadata(model):
+        return False
+    return set(read_chains(model)) == {""}
+
+
+def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
+    """A copy of the recognised spec in which every joint outside `chain` is held at its
+    initial value and every actuator but the chain's own is removed (module docstring)."""
+    spec = rec.spec.copy()
+    mine = {j.joint for j in chain.joints}
+    dt = float(spec.option.timestep)
+    solref = [-HOLD_KAPPA / dt**2, -HOLD_BETA / dt]
+    model = rec.model
+    for j in range(model.njnt):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+        if name is None or name in mine or name in rec.welded:
+            continue
+        jtype = int(model.jnt_type[j])
+        if jtype in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            q0 = float(model.qpos0[model.jnt_qposadr[j]])
+            spec.add_equality(
+                name=f"{HOLD_PREFIX}{name}",
+                type=mujoco.mjtEq.mjEQ_JOINT,
+                objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                name1=name,
+                data=[q0, 0, 0, 0, 0] + [0.0] * 6,
+                solref=solref,
+                solimp=list(HOLD_SOLIMP),
+            )
+        else:  # a ball or free joint: its body welded where it is
+            body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[j]))
+            spec.add_equality(
+                name=f"{HOLD_PREFIX}{name}",
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=body,
+                solref=solref,
+                solimp=list(HOLD_SOLIMP),
+            )
+    for act in list(spec.actuators):
+        if act.name != chain.actuator:
+            spec.delete(act)
+    return spec
+
+
+def subjects_of_file(
+    path: str | Path,
+    *,
+    name: str,
+    scenario: Scenario,
+    chain: Chain[Any] | None = None,
+    drawing: bool = True,
+) -> Found:
+    """The subjects of the model file `path` (module docstring), each prepared (pre-checks
+    run). Raises a SimValidateError naming the problem for a model that cannot be judged,
+    one with no recognisable chain included (saying what was found)."""
+    where = str(path)
+    spec = load_spec(path)
+    if _declared_single(spec, where):
+        subject = prepare(
+            spec, name=name, where=where, scenario=scenario, chain=chain, drawing=drawing
+        )
+        try:
+            rec = recognise(spec, path=where)
+            differences = tuple(compare_declared(rec, subject.model))
+        except SimValidateError as exc:
+            differences = (f"the model's chain could not be recognised to check it: {exc}",)
+        return Found([subject], differences=differences)
+    rec = recognise(spec, path=where)
+    text = describe(rec)
+    if not rec.chains:
+        raise ModelGeometryError(
+            f"{where!r} has no chain the suite can recognise and carries no sim_validate "
+            f"metadata: {text}; close each loop with a <connect>, or write the metadata "
+            "(sim-validate new, or the README's 'Authoring a model')"
+        )
+    several = len(rec.chains) > 1
+    subjects = []
+    for c in rec.chains:
+        subjects.append(
+            prepare(
+                held_spec(rec, c.metadata),
+                name=f"{name}-{c.name}" if several else name,
+                where=f"{where} ({c.name})" if several else where,
+                scenario=scenario,
+                chain=chain,
+                drawing=drawing,
+                metadata=c.metadata,
+            )
+        )
+    return Found(subjects, text, recognition_json(rec), tuple(compare_declared(rec, rec.model)))
