@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain, wrap_angle
+from analytic.errors import SimValidateError
 from mjcf.metadata import JointMap, ModelMetadata
 from sim_validate.singular import singular_mask, wrap_input
 from sim_validate.trace import BoolArray, FloatArray, RateTrace
@@ -77,6 +78,8 @@ class Comparison:
     # input (the declared branch): ~0 on the chain, O(1) once the mechanism changed branch
     # (0 where the input is outside the range).
     pose_deviation: FloatArray
+    # (n,) the same distance from the nearest other branch's pose (inf for a chain of one).
+    other_branch_deviation: FloatArray
 
     @property
     def judged(self) -> BoolArray:
@@ -147,8 +150,15 @@ def compare(
             else "m/s"
         )
         rates.append(RateTrace(jmap.coordinate, name, unit, simulated, predicted, err))
-    deviation = _pose_deviation(model, meta, chain, paired, x_eval, ~outside)
-    return Comparison(x, xdot, tuple(rates), excluded, settling, outside, error, deviation)
+    inside = ~outside
+    deviation = _pose_deviation(model, meta, chain, paired, x_eval, inside, meta.branch)
+    others = [
+        _pose_deviation(model, meta, chain, paired, x_eval, inside, b)
+        for b in chain.branches()
+        if b != meta.branch
+    ]
+    other = np.min(np.stack(others), axis=0) if others else np.full(len(x), np.inf)
+    return Comparison(x, xdot, tuple(rates), excluded, settling, outside, error, deviation, other)
 
 
 def _pose_deviation(
@@ -158,10 +168,15 @@ def _pose_deviation(
     paired: Paired,
     x: FloatArray,
     inside: BoolArray,
+    branch: object,
 ) -> FloatArray:
     """Per sample, the largest |wrapped| difference [rad] between a mapped hinge's simulated
-    angle and its analytic angle on the declared branch at the simulated input."""
-    pose = chain.pose(x, branch=meta.branch)
+    angle and its analytic angle on `branch` at the simulated input (inf where that branch
+    does not assemble)."""
+    try:
+        pose = chain.pose(x, branch=branch)
+    except SimValidateError:
+        return np.full(len(x), np.inf)
     worst = np.zeros(len(x))
     for j in meta.joints:
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.joint)

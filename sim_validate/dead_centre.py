@@ -75,6 +75,32 @@ def crank_profile(theta0: float, theta1: float, scenario: Scenario) -> FloatArra
     return np.asarray(ramp, dtype=np.float64)
 
 
+def unreachable(subject: Subject) -> str:
+    """Why the dead centre cannot be driven to in this model ("" when it can): a joint range
+    of the crank or the slide that stops the crank short of theta2 = pi (a machine's
+    cylinder is built not to reach it)."""
+    meta, model = subject.meta, subject.model
+    chain = cast(CylinderCrank, subject.chain)
+    dead = meta.branch * math.pi
+    theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
+    need = {
+        meta.joint_for(chain.output_name).joint: sorted((theta0, 2 * dead - theta0)),
+        meta.input_joint: sorted((meta.initial_input, float(chain.throw(dead)))),
+    }
+    for joint, (lo, hi) in need.items():
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        if not model.jnt_limited[jid]:
+            continue
+        jmap = meta.joint(joint)
+        r_lo, r_hi = sorted(float(jmap.analytic(v)) for v in model.jnt_range[jid])
+        if lo < r_lo or hi > r_hi:
+            return (
+                f"joint {joint!r}'s range [{r_lo:.6g}, {r_hi:.6g}] keeps the crank from its "
+                f"dead centre (the run needs [{lo:.6g}, {hi:.6g}])"
+            )
+    return ""
+
+
 def crank_scenario(scenario: Scenario, model: mujoco.MjModel, travel: float) -> Scenario:
     """`scenario`, lengthened where its duration would drive the crank faster than the
     integrator resolves (`plan.rate_bound`): the crank's peak rate is 2 travel / duration."""

@@ -109,7 +109,7 @@ def refsafe_clamp(model: mujoco.MjModel, dt: float) -> str:
     return ""
 
 
-def implicit_damping(model: mujoco.MjModel, actuator: str) -> str:
+def implicit_damping(model: mujoco.MjModel) -> str:
     """A sentence when an implicit integrator meets velocity-dependent forces on the chain:
     MuJoCo's implicit and implicitfast update the velocity with M + dt D (D the damping of
     the actuators and joints) but solve the loop constraints with M alone, so every step's
@@ -119,15 +119,22 @@ def implicit_damping(model: mujoco.MjModel, actuator: str) -> str:
     implicit = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
     if model.opt.integrator not in implicit:
         return ""
-    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
-    kv = -float(model.actuator_biasprm[aid, 2]) if aid >= 0 else 0.0
-    damped = kv > 0 or bool(np.any(model.dof_damping > 0))
-    if not damped:
+    kv = [
+        -float(model.actuator_biasprm[a, 2]) * float(model.actuator_gear[a, 0]) ** 2
+        for a in range(model.nu)
+    ]
+    worst = max(range(model.nu), key=lambda a: kv[a], default=None)
+    if (worst is None or kv[worst] <= 0) and not np.any(model.dof_damping > 0):
         return ""
+    named = (
+        f"actuator '{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, worst)}', kv = "
+        f"{kv[worst]:.3g}"
+        if worst is not None and kv[worst] > 0
+        else f"joint damping up to {float(np.max(model.dof_damping)):.3g}"
+    )
     return (
         "the implicit integrator updates the velocity with the damping of the actuators and "
-        "joints (the input servo's kv = "
-        f"{kv:.3g}) but solves the loop closures without it, so each step leaves the closure "
-        'in proportion to that damping: use integrator="Euler", less damping, or a '
-        "smaller timestep"
+        f"joints ({named}) but solves the loop closures without it, so each step leaves the "
+        'closure in proportion to that damping: use integrator="Euler", less damping, or '
+        "a smaller timestep"
     )

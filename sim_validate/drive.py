@@ -10,11 +10,13 @@ force = k ctrl + b0 + b1 L + b2 L_dot with L = gear q, so the control
 makes the force -b1 (L_ref - L) - b2 (L_dot_ref - L_dot) + F_hold / gear: the servo with
 its velocity feed-forward and the static load at the initial pose held from the first
 step (F_hold, the generalized gravity and spring force along the mechanism's one degree
-of freedom), so the mechanism does not sag and ring at the start. Any other actuator (a
-`motor`, a `velocity` servo, which drifts off a position plan and ran a cylinder crank
-into its dead centre, a `cylinder`, one with activation dynamics) is held at zero control
-and the harness adds a position servo on the input joint for the run, its gains from the
-input's effective inertia (as the builder's).
+of freedom), so the mechanism does not sag and ring at the start. For any other actuator
+the harness adds a position servo on the input joint for the run, its gains from the
+input's effective inertia (as the builder's). A velocity servo (b1 = 0, b2 < 0: MuJoCo's
+`velocity`) is then fed the planned rate, ctrl = (-b2 L_dot_ref - b0) / k, so that it
+moves with the plan instead of braking it (alone it drifts off a position plan: it ran a
+cylinder crank into its dead centre); the rest (a `motor`, a `cylinder`, one with
+activation dynamics) are held at zero control.
 """
 
 from __future__ import annotations
@@ -41,12 +43,18 @@ POSITION, HARNESS = "position servo", "harness servo"
 class Drive:
     """Which actuator moves the input, and how."""
 
-    actuator: str  # its name in the compiled model
+    actuator: str  # the one following the plan's positions, by its name in the model
     mode: str  # POSITION or HARNESS
-    replaces: str = ""  # the model's own actuator, held at zero, when mode is HARNESS
+    replaces: str = ""  # with HARNESS: the model's own actuator on the input
+    velocity: bool = False  # with HARNESS: that actuator is a velocity servo, fed the rate
 
     def to_json(self) -> dict[str, Any]:
-        return {"actuator": self.actuator, "mode": self.mode, "replaces": self.replaces or None}
+        return {
+            "actuator": self.actuator,
+            "mode": self.mode,
+            "replaces": self.replaces or None,
+            "velocity_servo_fed": self.velocity,
+        }
 
 
 def actuator_mode(model: mujoco.MjModel, aid: int) -> str:
@@ -65,23 +73,49 @@ def choose_drive(model: mujoco.MjModel, meta: ModelMetadata) -> Drive:
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, meta.actuator)
     mode = actuator_mode(model, aid)
     if mode == HARNESS:
-        return Drive(HARNESS_SERVO, HARNESS, meta.actuator)
+        return Drive(HARNESS_SERVO, HARNESS, meta.actuator, _is_velocity_servo(model, aid))
     return Drive(meta.actuator, mode)
+
+
+def _is_velocity_servo(model: mujoco.MjModel, aid: int) -> bool:
+    return bool(
+        model.actuator_gaintype[aid] == mujoco.mjtGain.mjGAIN_FIXED
+        and model.actuator_biastype[aid] == mujoco.mjtBias.mjBIAS_AFFINE
+        and model.actuator_dyntype[aid] == mujoco.mjtDyn.mjDYN_NONE
+        and float(model.actuator_gainprm[aid, 0]) != 0.0
+        and float(model.actuator_biasprm[aid, 1]) == 0.0
+        and float(model.actuator_biasprm[aid, 2]) < 0.0
+    )
+
+
+# The harness servo's natural frequency times dt at most this, on the input joint's own
+# inertia (the diagonal of M): with a soft loop closure the servo first moves the joint's
+# own body (a cylinder's rod), not the whole mechanism, and a servo tuned to the
+# mechanism's effective inertia alone drove the hand-written excavator's boom rod unstable.
+LOCAL_OMEGA_DT = 0.2
 
 
 def add_harness_servo(spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMetadata) -> None:
     """Add the harness's position servo on the input joint to `spec` (a copy: it is
-    changed), with kp = m w^2 and kv = 2 zeta m w from the input's effective inertia at
-    qpos0 in `model` (the compiled spec), w = 2 pi SERVO_HZ."""
+    changed), with kp = m w^2 and kv = 2 zeta m w from the input's effective inertia m at
+    qpos0 in `model` (the compiled spec), w = 2 pi SERVO_HZ, bounded on the joint's own
+    inertia by LOCAL_OMEGA_DT."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
-    m_eff = effective_inertia(model, data, int(model.jnt_dofadr[jid]))
+    dof = int(model.jnt_dofadr[jid])
+    m_eff = effective_inertia(model, data, dof)
     w = 2 * math.pi * SERVO_HZ
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)  # MuJoCo 4 signature: (m, d, dst)
+    m_local = float(mass[dof, dof])
+    w_local = LOCAL_OMEGA_DT / float(model.opt.timestep)
+    kp = min(m_eff * w * w, m_local * w_local * w_local)
+    kv = min(2 * SERVO_ZETA * m_eff * w, 2 * SERVO_ZETA * m_local * w_local)
     act = spec.add_actuator(
         name=HARNESS_SERVO, target=meta.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
     )
-    act.set_to_position(kp=m_eff * w * w, kv=2 * SERVO_ZETA * m_eff * w)
+    act.set_to_position(kp=kp, kv=kv)
 
 
 def controls(
@@ -101,7 +135,32 @@ def controls(
     ctrl = np.zeros((len(plan.x), model.nu))
     held = holding_force(model, meta) / gear if hold else 0.0
     ctrl[:, aid] = (-b1 * length - b2 * rate - b0 + held) / k
+    if drive.velocity:
+        vid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.replaces)
+        v_gear = float(model.actuator_gear[vid, 0])
+        v_k = float(model.actuator_gainprm[vid, 0])
+        v_b0, _, v_b2 = (float(v) for v in model.actuator_biasprm[vid, :3])
+        ctrl[:, vid] = (-v_b2 * v_gear * joint.sign * plan.xdot - v_b0) / v_k
     return ctrl
+
+
+# Share of a velocity servo's ctrlrange the plan may use (the rest is the servo's own
+# correction).
+VELOCITY_LIMIT_USE = 0.9
+
+
+def input_rate_limit(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive) -> float:
+    """The fastest the drive moves the input [input unit/s]: a fed velocity servo's
+    ctrlrange over its gain and gear (infinite when nothing limits it)."""
+    if not drive.velocity:
+        return math.inf
+    vid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.replaces)
+    if not model.actuator_ctrllimited[vid]:
+        return math.inf
+    lo, hi = (abs(float(v)) for v in model.actuator_ctrlrange[vid])
+    k, b2 = float(model.actuator_gainprm[vid, 0]), float(model.actuator_biasprm[vid, 2])
+    gear = abs(float(model.actuator_gear[vid, 0]))
+    return VELOCITY_LIMIT_USE * min(lo, hi) * abs(k) / (abs(b2) * gear)
 
 
 def holding_force(model: mujoco.MjModel, meta: ModelMetadata) -> float:

@@ -28,7 +28,7 @@ from sim_validate.diagnose import (
     implicit_damping,
     refsafe_clamp,
 )
-from sim_validate.drive import controls, ctrl_shortfall, joint_shortfall
+from sim_validate.drive import controls, ctrl_shortfall, input_rate_limit, joint_shortfall
 from sim_validate.plan import Plan, plan_drive
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
@@ -43,9 +43,10 @@ from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
 MIN_COVERAGE = 0.9
 MIN_JUDGED_SAMPLES = 200
 
-# A mapped hinge this far [rad] from its analytic angle at the simulated input has left the
-# declared branch: on the chain the deviation is the closure's sag, <= 1e-5 rad on the
-# bundled models; across a branch change it is O(1).
+# A mapped hinge this far [rad] from its analytic angle at the simulated input, and nearer
+# another branch's, has left the declared branch: on the chain the deviation is the
+# closure's sag, <= 1e-5 rad on the bundled models, 0.05 rad under a soft closure; across a
+# branch change it is O(1).
 BRANCH_TOL = 0.05
 
 
@@ -68,7 +69,8 @@ def stroke_controls(
     """The subject's model configured for `scenario` (resolved), its planned drive and the
     controls that follow it."""
     model = configured(subject.model, timestep=scenario.dt, gravity=scenario.gravity)
-    plan = plan_drive(model, subject.meta, subject.chain, scenario)
+    limit = input_rate_limit(model, subject.meta, subject.drive)
+    plan = plan_drive(model, subject.meta, subject.chain, scenario, input_rate_limit=limit)
     return model, controls(model, subject.meta, subject.drive, plan), plan
 
 
@@ -240,10 +242,12 @@ def _failure(
         for s in (
             ctrl_shortfall(run.model, subject.meta, subject.drive, run.plan),
             joint_shortfall(run.model, subject.meta, run.plan),
+            _speed_shortfall(subject, run),
         )
         if s
     ]
-    left = np.flatnonzero(c.outside | (c.pose_deviation > BRANCH_TOL))
+    switched = (c.pose_deviation > BRANCH_TOL) & (c.other_branch_deviation < c.pose_deviation)
+    left = np.flatnonzero(c.outside | switched)
     if left.size:
         k = int(left[0])
         what = (
@@ -286,6 +290,21 @@ def _failure(
     return [], None
 
 
+def _speed_shortfall(subject: Subject, run: ScenarioRun) -> str:
+    """Why the plan outruns the actuator ("" when it does not): its speed limit keeps it
+    from sweeping even MIN_EXCURSION of the stroke in the scenario's duration."""
+    plan = run.plan
+    if plan.peak_input_rate <= plan.input_rate_limit * (1 + 1e-9):
+        return ""
+    needed = run.scenario.duration * plan.peak_input_rate / plan.input_rate_limit
+    return (
+        f"actuator {subject.drive.replaces!r} moves the input at most "
+        f"{plan.input_rate_limit:.3g} {subject.chain.input_unit}/s (its ctrlrange), and the "
+        f"planned motion needs {plan.peak_input_rate:.3g}: sweeping the stroke takes "
+        f"--duration {needed:.3g} s or more"
+    )
+
+
 def _rate_failure(
     subject: Subject, run: ScenarioRun, order: float, share: float
 ) -> tuple[list[str], str]:
@@ -297,7 +316,7 @@ def _rate_failure(
         f"by {c.error:.3g} of its peak (tolerance {DYNAMICS_TOL:g})"
     )
     clamp = refsafe_clamp(run.model, run.scenario.dt)
-    damping = implicit_damping(run.model, subject.drive.actuator)
+    damping = implicit_damping(run.model)
     if not clamp and ((share >= COMPLIANCE_SHARE and not damping) or order < MIN_CONVERGENCE_ORDER):
         return [
             f"{head}; the loop closures' own violation explains {share:.0%} of it, and halving "

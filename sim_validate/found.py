@@ -5,11 +5,13 @@ A model carrying the single-chain metadata the builder writes is one subject, as
 its metadata is then also checked against what `mjcf.recognise` finds in the model, and
 each difference is named. Any other model, the ones the suite did not build, is recognised
 (`mjcf.recognise`): each chain found becomes a subject of its own, judged on a copy of the
-model in which every joint outside the chain is held at its initial value by a joint
-equality added for the run (a free joint by a weld), and every actuator but the chain's own
-is removed, so that the chain is a mechanism of mobility one and the verdicts apply to it
-unchanged: the kinematics verdict takes the null space with the other inputs held, the
-dynamics verdict drives this chain's input while the others stay put.
+model in which every other input (the other chains' inputs and the free inputs) is held at
+its initial value by a joint equality added for the run (a free joint by a weld; holding
+every joint of another closed chain would constrain its loop twice over), and every
+actuator but the chain's own is removed, so that the chain is a mechanism of mobility one
+and the verdicts apply to it unchanged: the kinematics verdict takes the null space with
+the other inputs held, the dynamics verdict drives this chain's input while the others
+stay put.
 """
 
 from __future__ import annotations
@@ -62,16 +64,17 @@ def _declared_single(spec: mujoco.MjSpec, where: str) -> bool:
 
 
 def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
-    """A copy of the recognised spec in which every joint outside `chain` is held at its
-    initial value and every actuator but the chain's own is removed (module docstring)."""
+    """A copy of the recognised spec in which every other input is held at its initial
+    value and every actuator but the chain's own is removed (module docstring)."""
     spec = rec.spec.copy()
-    mine = {j.joint for j in chain.joints}
+    others = {c.metadata.input_joint for c in rec.chains} - {chain.input_joint}
+    others |= {f.joint for f in rec.free_inputs}
     dt = float(spec.option.timestep)
     solref = [-HOLD_KAPPA / dt**2, -HOLD_BETA / dt]
     model = rec.model
     for j in range(model.njnt):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
-        if name is None or name in mine or name in rec.welded:
+        if name is None or name not in others:
             continue
         jtype = int(model.jnt_type[j])
         if jtype in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
@@ -81,7 +84,7 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
                 type=mujoco.mjtEq.mjEQ_JOINT,
                 objtype=mujoco.mjtObj.mjOBJ_JOINT,
                 name1=name,
-                data=[q0, 0, 0, 0, 0] + [0.0] * 6,
+                data=[q0, 0, 0, 0, 0] + [0.0] * 7,
                 solref=solref,
                 solimp=list(HOLD_SOLIMP),
             )

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from mjcf.kinds import DEAD_CENTRE
-from sim_validate.dead_centre import dead_centre_run
+from sim_validate.dead_centre import dead_centre_run, unreachable
 from sim_validate.dynamics import ScenarioRun, dynamics_verdict, judge_run, stroke_controls
 from sim_validate.geometry import geometry_verdict
 from sim_validate.kinematics import kinematics_verdict
@@ -25,10 +25,12 @@ from sim_validate.subject import Subject
 from sim_validate.trace import Trace
 from sim_validate.verdict import Verdict
 
-# The scenarios a kind's record may name (mjcf.kinds.KindRecord.scenarios), by name.
+# The scenarios a kind's record may name (mjcf.kinds.KindRecord.scenarios), by name: the
+# run, and why it cannot be run on a model ("" when it can).
 EXTRA_SCENARIOS: dict[str, Callable[[Subject, Scenario, str | None], tuple[Verdict, Trace]]] = {
     DEAD_CENTRE: dead_centre_run,
 }
+NOT_APPLICABLE: dict[str, Callable[[Subject], str]] = {DEAD_CENTRE: unreachable}
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,7 @@ class Judgement:
     verdicts: dict[str, Verdict]  # in order: geometry, kinematics, dynamics, extra scenarios
     traces: tuple[Trace, ...]  # the stroke scenario's, then each extra scenario's
     steps: int  # simulated steps, all scenarios and timesteps
+    notes: tuple[str, ...] = ()  # extra scenarios not run, and why
 
 
 def judge(
@@ -65,15 +68,20 @@ def judge(
         upstream = next((k for k in ("geometry", "kinematics") if not v[k].passed), None)
         v["dynamics"] = dynamics_verdict(s, run, run_half, upstream=upstream)
         traces = [run.trace]
+        notes = []
         steps = len(run.trajectory.time) + len(run_half.trajectory.time) - 2
         if extra_scenarios:
             for name in s.record.scenarios:
+                why = NOT_APPLICABLE[name](s)
+                if why:
+                    notes.append(f"{name} scenario not run: {why}")
+                    continue
                 failed = [x for x in v.values() if not x.passed]
                 upstream = failed[0].cause if failed else None
                 v[name], trace = EXTRA_SCENARIOS[name](s, run.scenario, upstream)
                 traces.append(trace)
                 steps += len(trace.time)
-        out.append(Judgement(v, tuple(traces), steps))
+        out.append(Judgement(v, tuple(traces), steps, tuple(notes)))
     return out
 
 

@@ -77,7 +77,9 @@ class Plan:
     excursion: float  # fraction of the usable output excursion planned (1: all of it)
     peak_rate: float  # [rad/s] fastest hinge along the plan
     rate_bound: float  # [rad/s] what the integrator resolves within INTEGRATION_BUDGET
-    within_bound: bool
+    within_bound: bool  # both bounds kept
+    peak_input_rate: float = 0.0  # [input unit/s]
+    input_rate_limit: float = math.inf  # what the actuator can move the input at
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -87,6 +89,10 @@ class Plan:
             "peak_rate": self.peak_rate,
             "rate_bound": self.rate_bound,
             "within_bound": self.within_bound,
+            "peak_input_rate": self.peak_input_rate,
+            "input_rate_limit": self.input_rate_limit
+            if math.isfinite(self.input_rate_limit)
+            else None,
         }
 
 
@@ -140,9 +146,16 @@ def _legs(t: FloatArray, waypoints: list[float], duration: float) -> tuple[Float
 
 
 def plan_drive(
-    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], scenario: Scenario
+    model: mujoco.MjModel,
+    meta: ModelMetadata,
+    chain: Chain[Any],
+    scenario: Scenario,
+    *,
+    input_rate_limit: float = math.inf,
 ) -> Plan:
-    """The planned motion for `scenario` (module docstring), at the model's timestep."""
+    """The planned motion for `scenario` (module docstring), at the model's timestep.
+    `input_rate_limit`: the fastest the actuator moves the input (a velocity servo's
+    ctrlrange), kept like the integrator's rate bound."""
     dt = float(model.opt.timestep)
     nstep = max(1, round(scenario.duration / dt))
     # At rest for the first SETTLE_TIME (the closure settles), then the legs.
@@ -170,7 +183,7 @@ def plan_drive(
     # needs no more resolution (the verdicts judge the simulated motion, not the plan).
     tc = np.linspace(min(0.0, float(t[0])), float(t[-1]), PLAN_POINTS)
 
-    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
         waypoints = [float(theta0 + scale * (e - theta0)) for e in (theta0, *ends)]
         out, rate = _legs(tc, waypoints, moving)
         x = omap.input(out)
@@ -180,15 +193,16 @@ def plan_drive(
             (float(np.max(np.abs(analytic_ratio(chain, jac, j) * xdot))) for j in hinges),
             default=0.0,
         )
-        return x, xdot, out, peak
+        over = max(peak / bound, float(np.max(np.abs(xdot))) / input_rate_limit)
+        return x, xdot, out, peak, over
 
     scale = 1.0
-    xc, xdotc, outc, peak = build(scale)
-    for _ in range(4):  # the peak scales about linearly with the excursion
-        if peak <= bound or scale <= MIN_EXCURSION:
+    xc, xdotc, outc, peak, over = build(scale)
+    for _ in range(4):  # the rates scale about linearly with the excursion
+        if over <= 1.0 or scale <= MIN_EXCURSION:
             break
-        scale = max(MIN_EXCURSION, scale * 0.98 * bound / peak)
-        xc, xdotc, outc, peak = build(scale)
+        scale = max(MIN_EXCURSION, scale * 0.98 / over)
+        xc, xdotc, outc, peak, over = build(scale)
     x, xdot, out = (np.interp(t, tc, v) for v in (xc, xdotc, outc))
     return Plan(
         x=x,
@@ -199,7 +213,9 @@ def plan_drive(
         excursion=scale,
         peak_rate=peak,
         rate_bound=bound,
-        within_bound=peak <= bound,
+        within_bound=over <= 1.0,
+        peak_input_rate=float(np.max(np.abs(xdotc))),
+        input_rate_limit=input_rate_limit,
     )
 
 

@@ -49,6 +49,7 @@ class ModelReport:
     found: str = ""
     chain: dict[str, Any] = field(default_factory=dict)
     differences: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()  # what was not judged, and why (an extra scenario not run)
 
     @property
     def passed(self) -> bool:
@@ -83,6 +84,7 @@ class ModelReport:
             "found": self.found or None,
             "chain": dict(self.chain) or None,
             "metadata_differences": list(self.differences),
+            "notes": list(self.notes),
         }
 
 
@@ -128,6 +130,7 @@ def report_of(
         found=found.description if found is not None else "",
         chain=entry,
         differences=found.differences if found is not None else (),
+        notes=judgement.notes,
     )
 
 

@@ -75,6 +75,7 @@ def _integrator(which: mujoco.mjtIntegrator) -> Edit:
 def _velocity_servo(spec: mujoco.MjSpec) -> None:
     act = spec.actuators[0]
     act.set_to_velocity(kv=abs(float(act.biasprm[2])))
+    act.ctrlrange = [-2.0, 2.0]  # [m/s]: a velocity servo's range is a speed
 
 
 def _motor(spec: mujoco.MjSpec) -> None:
@@ -164,6 +165,17 @@ def test_a_gear_the_ctrlrange_was_not_scaled_for_fails_coverage(tmp_path: Path, 
     assert (dyn.passed, dyn.cause) == (False, "coverage")
     assert dyn.coverage["planned_fraction"] < 0.9
     assert any("gear 2" in f and "ctrlrange" in f for f in dyn.findings)
+
+
+def test_a_velocity_servo_too_slow_for_the_duration_fails_coverage(tmp_path: Path) -> None:
+    def slow(spec: mujoco.MjSpec) -> None:
+        _velocity_servo(spec)
+        spec.actuators[0].ctrlrange = [-0.05, 0.05]  # [m/s]: the stroke needs ~20 s
+
+    report = validate_model(_altered(tmp_path, "cylinder-crank", slow, "slow"))
+    dyn = report.verdicts["dynamics"]
+    assert (dyn.passed, dyn.cause) == (False, "coverage")
+    assert any("--duration" in f for f in dyn.findings)
 
 
 def test_a_ctrlrange_narrower_than_the_stroke_fails_coverage(tmp_path: Path) -> None:
