@@ -1,0 +1,86 @@
+"""Models the suite did not build, judged chain by chain (`sim_validate.found`): each bundled
+model without its metadata gets the verdicts it gets with it; the hand-written excavator is
+three chains plus the cab hinge, each chain judged with the other inputs held."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from mjcf.bundled import BUNDLED
+from sim_validate.validate import ModelReport, validate_file, validate_model
+from tests.conftest import RunCli, bundled_names
+
+HAND_EXCAVATOR = Path(__file__).parent / "models" / "excavator_hand.xml"
+
+# Dynamics errors of a stripped model against its bundled original: the same model, the
+# same plan, so the same simulation but for the recognised offsets and the chain found by
+# measurement (parameters equal to ~1e-16): measured identical to 1e-9 relative.
+SAME_ERROR_RTOL = 1e-6
+
+
+def _without_metadata(text: str) -> str:
+    return re.sub(r"\n *<custom>.*?</custom>", "", text, flags=re.S)
+
+
+@pytest.mark.parametrize("name", bundled_names())
+def test_a_bundled_model_without_its_metadata_gets_the_same_verdicts(
+    tmp_path: Path, name: str
+) -> None:
+    path = tmp_path / f"{name}.xml"
+    path.write_text(_without_metadata(BUNDLED[name].path.read_text()))
+    declared = validate_model(BUNDLED[name].path, drawing=False)
+    found = validate_model(path, drawing=False)
+    assert found.found.startswith("1 chain: ")
+    assert {k: v.passed for k, v in found.verdicts.items()} == {
+        k: v.passed for k, v in declared.verdicts.items()
+    }
+    assert found.passed
+    for key, v in declared.verdicts.items():
+        scale = max(abs(v.error), 1e-12)
+        assert abs(found.verdicts[key].error - v.error) <= SAME_ERROR_RTOL * scale + 1e-14, key
+
+
+@pytest.fixture(scope="module")
+def hand() -> list[ModelReport]:
+    return validate_file(HAND_EXCAVATOR, drawing=False)
+
+
+def test_the_hand_written_excavator_is_judged_chain_by_chain(hand: list[ModelReport]) -> None:
+    assert [r.name for r in hand] == [
+        "excavator-hand-boom",
+        "excavator-hand-arm",
+        "excavator-hand-bucket",
+    ]
+    assert hand[0].found.startswith("3 chains: boom: cylinder-crank on cab")
+    assert "1 free input: cab (hinge swing)" in hand[0].found
+    for r in hand:
+        assert r.verdicts["geometry"].passed, r.explain()
+        assert r.verdicts["kinematics"].passed, r.explain()
+        dyn = r.verdicts["dynamics"]
+        assert dyn.passed or dyn.cause is not None
+        assert dyn.coverage["judged_samples"] >= 200
+    # Its cylinders' slide ranges stop the cranks short of their dead centres: said, not run.
+    for r in hand[:2]:
+        assert "dead-centre" not in r.verdicts
+        assert any("dead-centre scenario not run" in n for n in r.notes)
+
+
+def test_validate_model_asks_for_validate_file_on_several_chains() -> None:
+    from mjcf.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"holds 3 chains .* validate_file"):
+        validate_model(HAND_EXCAVATOR, drawing=False)
+
+
+def test_check_says_what_it_found(run_cli: RunCli, tmp_path: Path) -> None:
+    result = run_cli("check", str(HAND_EXCAVATOR), "--out", str(tmp_path / "out"), "--json")
+    assert result.returncode in (0, 1), result.stderr
+    doc = json.loads(result.stdout)
+    assert [m["chain"]["name"] for m in doc["models"]] == ["boom", "arm", "bucket"]
+    assert all(m["found"].startswith("3 chains") for m in doc["models"])
+    text = run_cli("check", str(HAND_EXCAVATOR), "--out", str(tmp_path / "out2"))
+    assert text.stdout.splitlines()[0].startswith(f"{HAND_EXCAVATOR}: found 3 chains: boom")
