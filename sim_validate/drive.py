@@ -8,7 +8,7 @@ force = k ctrl + b0 + b1 L + b2 L_dot with L = gear q, so the control
     ctrl = (-b1 L_ref - b2 L_dot_ref - b0 + F_hold / gear) / k
 
 makes the force -b1 (L_ref - L) - b2 (L_dot_ref - L_dot) + F_hold / gear: the servo with
-its velocity feed-forward and the static load at the initial pose held from the first
+its velocity feed-forward and the static load along the planned poses held from the first
 step (F_hold, the generalized gravity and spring force along the mechanism's one degree
 of freedom), so the mechanism does not sag and ring at the start. For any other actuator
 the harness adds a position servo on the input joint for the run, its gains from the
@@ -28,8 +28,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from analytic.chain import Chain
 from mjcf.builder import SERVO_HZ, SERVO_ZETA
 from mjcf.constraints import effective_inertia, null_vector
+from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
 from sim_validate.plan import Plan
 from sim_validate.trace import FloatArray
@@ -119,12 +121,17 @@ def add_harness_servo(spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMet
 
 
 def controls(
-    model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan, *, hold: bool = True
+    model: mujoco.MjModel,
+    meta: ModelMetadata,
+    drive: Drive,
+    plan: Plan,
+    *,
+    chain: Chain[Any] | None = None,
 ) -> FloatArray:
     """Controls (nstep, nu) that move the input along `plan`: the driving actuator's from
-    the formula of the module docstring, every other actuator's zero. `hold`: add the
-    static load at the initial pose. Not clipped to the ctrlrange here: MuJoCo clamps, and
-    `ctrl_shortfall` reports it."""
+    the formula of the module docstring, every other actuator's zero; with `chain`, the
+    static load along the planned poses is added (holding_forces). Not clipped to the
+    ctrlrange here: MuJoCo clamps, and `ctrl_shortfall` reports it."""
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     joint = meta.joint(meta.input_joint)
     gear = float(model.actuator_gear[aid, 0])
@@ -133,7 +140,7 @@ def controls(
     k = float(model.actuator_gainprm[aid, 0])
     b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
     ctrl = np.zeros((len(plan.x), model.nu))
-    held = holding_force(model, meta) / gear if hold else 0.0
+    held = holding_forces(model, meta, chain, plan.x) / gear if chain is not None else 0.0
     ctrl[:, aid] = (-b1 * length - b2 * rate - b0 + held) / k
     if drive.velocity:
         vid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.replaces)
@@ -163,17 +170,44 @@ def input_rate_limit(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive) -
     return VELOCITY_LIMIT_USE * min(lo, hi) * abs(k) / (abs(b2) * gear)
 
 
-def holding_force(model: mujoco.MjModel, meta: ModelMetadata) -> float:
-    """The generalized force on the input joint that holds the mechanism at rest at qpos0
-    against gravity and its joint springs: F = n . (qfrc_bias - qfrc_passive), n the
-    constraint null vector scaled to 1 on the input (virtual work along the one admissible
-    motion)."""
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+# Analytic poses along the planned input at which the static load is evaluated (then
+# interpolated): it varies smoothly over a stroke held clear of the dead centres.
+HOLD_POINTS = 33
+
+
+def holding_force(model: mujoco.MjModel, meta: ModelMetadata, data: mujoco.MjData) -> float:
+    """The generalized force on the input joint that holds the mechanism at rest at the
+    pose in `data` against gravity and its joint springs: F = n . (qfrc_bias -
+    qfrc_passive), n the constraint null vector scaled to 1 on the input (virtual work along
+    the one admissible motion). `data` after mj_forward."""
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
     n = null_vector(model, data)
     n = n / n[int(model.jnt_dofadr[jid])]
     return float(n @ (data.qfrc_bias - data.qfrc_passive))
+
+
+def holding_forces(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], x: FloatArray
+) -> FloatArray:
+    """The static load on the input (holding_force) at the analytic poses of the inputs
+    `x`, from HOLD_POINTS poses over their span, interpolated. Near a dead centre it grows
+    without bound (the crank's weight held through a vanishing lever): without it the
+    servo sagged a crank 16 mm past its plan, over the dead centre (sweep cylinder-crank,
+    seed 2, design 0)."""
+    data = mujoco.MjData(model)
+    lo, hi = float(np.min(x)), float(np.max(x))
+    if hi - lo <= 0:
+        mujoco.mj_forward(model, data)
+        return np.full(len(x), holding_force(model, meta, data))
+    grid = np.linspace(lo, hi, HOLD_POINTS)
+    adr, qpos = pose_qpos(model, meta, chain, grid)
+    load = np.empty(HOLD_POINTS)
+    for k, q in enumerate(qpos):
+        data.qpos[:] = model.qpos0
+        data.qpos[adr] = q
+        mujoco.mj_forward(model, data)
+        load[k] = holding_force(model, meta, data)
+    return np.asarray(np.interp(x, grid, load), dtype=np.float64)
 
 
 def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
@@ -186,7 +220,7 @@ def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, pla
         return ""
     lo, hi = (float(v) for v in model.actuator_ctrlrange[aid])
     steady = replace(plan, xdot=np.zeros_like(plan.xdot))
-    ctrl = controls(model, meta, drive, steady, hold=False)
+    ctrl = controls(model, meta, drive, steady)
     need_lo, need_hi = float(np.min(ctrl[:, aid])), float(np.max(ctrl[:, aid]))
     slack = 1e-9 * max(1.0, abs(lo), abs(hi))
     if need_lo >= lo - slack and need_hi <= hi + slack:

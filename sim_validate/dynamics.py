@@ -64,14 +64,17 @@ class ScenarioRun:
 
 
 def stroke_controls(
-    subject: Subject, scenario: Scenario
+    subject: Subject, scenario: Scenario, like: Plan | None = None
 ) -> tuple[mujoco.MjModel, FloatArray, Plan]:
-    """The subject's model configured for `scenario` (resolved), its planned drive and the
-    controls that follow it."""
+    """The subject's model configured for `scenario` (resolved), its planned drive (`like`
+    that plan's motion, when given) and the controls that follow it."""
     model = configured(subject.model, timestep=scenario.dt, gravity=scenario.gravity)
     limit = input_rate_limit(model, subject.meta, subject.drive)
-    plan = plan_drive(model, subject.meta, subject.chain, scenario, input_rate_limit=limit)
-    return model, controls(model, subject.meta, subject.drive, plan), plan
+    plan = plan_drive(
+        model, subject.meta, subject.chain, scenario, input_rate_limit=limit, like=like
+    )
+    ctrl = controls(model, subject.meta, subject.drive, plan, chain=subject.chain)
+    return model, ctrl, plan
 
 
 def judge_run(

@@ -19,6 +19,7 @@ from sim_validate.dead_centre import dead_centre_run, unreachable
 from sim_validate.dynamics import ScenarioRun, dynamics_verdict, judge_run, stroke_controls
 from sim_validate.geometry import geometry_verdict
 from sim_validate.kinematics import kinematics_verdict
+from sim_validate.plan import Plan
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import simulate_batch
 from sim_validate.subject import Subject
@@ -62,7 +63,7 @@ def judge(
         verdicts.append({"geometry": geometry, "kinematics": kinematics})
     resolved = [scenario.at(float(s.model.opt.timestep)) for s in subjects]
     runs = _stroke_runs(subjects, resolved, nthread)
-    half = _stroke_runs(subjects, [sc.halved() for sc in resolved], nthread)
+    half = _stroke_runs(subjects, [sc.halved() for sc in resolved], nthread, [r.plan for r in runs])
     out = []
     for s, v, run, run_half in zip(subjects, verdicts, runs, half, strict=True):
         upstream = next((k for k in ("geometry", "kinematics") if not v[k].passed), None)
@@ -86,15 +87,21 @@ def judge(
 
 
 def _stroke_runs(
-    subjects: Sequence[Subject], scenarios: Sequence[Scenario], nthread: int
+    subjects: Sequence[Subject],
+    scenarios: Sequence[Scenario],
+    nthread: int,
+    like: Sequence[Plan] | None = None,
 ) -> list[ScenarioRun]:
-    """The stroke scenario (resolved per subject) simulated for every subject: one batch
-    per model size (a batch shares MjData across its models), results in the subjects'
-    order."""
-    prepared = [stroke_controls(s, sc) for s, sc in zip(subjects, scenarios, strict=True)]
+    """The stroke scenario (resolved per subject) simulated for every subject (`like`:
+    moving as those plans did): one batch per model size and step count (a batch shares
+    MjData and a control length), results in the subjects' order."""
+    prepared = [
+        stroke_controls(s, sc, like[i] if like is not None else None)
+        for i, (s, sc) in enumerate(zip(subjects, scenarios, strict=True))
+    ]
     batches: dict[tuple[int, ...], list[int]] = {}
-    for i, (model, _, _) in enumerate(prepared):
-        sizes = (model.nq, model.nv, model.nu, model.na, model.nsensordata)
+    for i, (model, ctrl, _) in enumerate(prepared):
+        sizes = (model.nq, model.nv, model.nu, model.na, model.nsensordata, len(ctrl))
         batches.setdefault(sizes, []).append(i)
     runs: list[ScenarioRun | None] = [None] * len(subjects)
     for members in batches.values():

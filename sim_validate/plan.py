@@ -13,9 +13,10 @@ itself while the output keeps a bounded rate: no rate spike, no crossing.
 
 The peak rate of every hinge along the plan is bounded so that the integration error stays
 INTEGRATION_BUDGET (a tenth of the tolerance) below the tolerance: where the scenario's
-duration would ask for more, the plan's excursion is shrunk about the initial pose, down to
-MIN_EXCURSION of the usable stroke (below that the plan says it is out of bounds, and a
-failing verdict is blamed on the integration).
+duration would ask for more, the plan first takes more time (up to MAX_STRETCH times the
+duration), then shrinks its excursion about the initial pose, down to MIN_EXCURSION of the
+usable stroke (below that the plan says it is out of bounds, and a failing verdict is blamed
+on the integration).
 """
 
 from __future__ import annotations
@@ -42,13 +43,22 @@ from sim_validate.verdict import DYNAMICS_TOL
 # bundled models driven over their stroke in 0.25 to 4 s (peak hinge rates w = 1 to 25
 # rad/s) at dt = 1 ms: the relative dynamics error is err ~ c w^2 dt (order ~1 in dt,
 # ~2 in w), c = 1.4e-4 s (four-bar), 3e-4 s (slider-crank), 5e-4 s (excavator), 1.0e-3 s
-# (cylinder crank, the cylinder's angle). The bound takes the worst with a margin of 1.5.
-EULER_ERROR_COEFF = 1.5e-3  # [s]
-# RK4 (post-step pairing) is fourth order: the same rates give errors below 1e-8.
-RK4_ERROR_COEFF = 0.0
+# (cylinder crank, the cylinder's angle); over sweeps of 300 designs per kind (seeds 1, 2)
+# up to 2.5e-3 s (cylinder cranks whose cylinder angle turns slowly next to the crank, its
+# own peak small). The bound takes that worst with a margin of 1.2.
+EULER_ERROR_COEFF = 3e-3  # [s]
+# RK4 with post-step pairing: err ~ k4 w dt^4.6 (measured on the bundled cylinder crank:
+# 1.05e-5 per rad/s at dt = 1 ms, order 4.6, against Euler's c w^2 dt); bounded like Euler
+# at the model's timestep with its own coefficient, c4 = 1.05e-5 s / rad at 1 ms, margin 1.5.
+RK4_ERROR_AT_1MS = 1.6e-5  # [s/rad]
+RK4_ORDER = 4.6
 
 # The integration error the plan leaves itself: a tenth of the dynamics tolerance.
 INTEGRATION_BUDGET = DYNAMICS_TOL / 10
+
+# Longest the plan may take, over the scenario's duration, before it shrinks its excursion
+# instead (a run up to this many times longer keeps the whole stroke judged).
+MAX_STRETCH = 2.0
 
 # Smallest excursion the rate bound may shrink the plan to, as a fraction of the usable
 # stroke: the bundled models at --duration 0.5 need ~0.3, and a verdict on less than a
@@ -80,6 +90,7 @@ class Plan:
     within_bound: bool  # both bounds kept
     peak_input_rate: float = 0.0  # [input unit/s]
     input_rate_limit: float = math.inf  # what the actuator can move the input at
+    duration: float = 0.0  # [s] of the run: the scenario's, or stretched (MAX_STRETCH)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -90,6 +101,7 @@ class Plan:
             "rate_bound": self.rate_bound,
             "within_bound": self.within_bound,
             "peak_input_rate": self.peak_input_rate,
+            "duration": self.duration,
             "input_rate_limit": self.input_rate_limit
             if math.isfinite(self.input_rate_limit)
             else None,
@@ -99,11 +111,10 @@ class Plan:
 def rate_bound(model: mujoco.MjModel) -> float:
     """[rad/s] the peak hinge rate whose integration error is INTEGRATION_BUDGET at the
     model's timestep and integrator (infinite where the error model gives none)."""
-    rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-    coeff = RK4_ERROR_COEFF if rk4 else EULER_ERROR_COEFF
-    if coeff <= 0:
-        return math.inf
-    return math.sqrt(INTEGRATION_BUDGET / (coeff * float(model.opt.timestep)))
+    dt = float(model.opt.timestep)
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        return float(INTEGRATION_BUDGET / (RK4_ERROR_AT_1MS * (dt / 1e-3) ** RK4_ORDER))
+    return math.sqrt(INTEGRATION_BUDGET / (EULER_ERROR_COEFF * dt))
 
 
 def usable_interval(chain: Chain[Any], meta: ModelMetadata) -> tuple[float, float]:
@@ -152,15 +163,13 @@ def plan_drive(
     scenario: Scenario,
     *,
     input_rate_limit: float = math.inf,
+    like: Plan | None = None,
 ) -> Plan:
     """The planned motion for `scenario` (module docstring), at the model's timestep.
     `input_rate_limit`: the fastest the actuator moves the input (a velocity servo's
-    ctrlrange), kept like the integrator's rate bound."""
-    dt = float(model.opt.timestep)
-    nstep = max(1, round(scenario.duration / dt))
-    # At rest for the first SETTLE_TIME (the closure settles), then the legs.
-    t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
-    moving = max(scenario.duration - SETTLE_TIME, dt)
+    ctrlrange), kept like the integrator's rate bound. `like`: the same motion (duration
+    and excursion) as that plan, at this model's timestep (the dynamics verdict's dt / 2
+    repeat must move the mechanism exactly as the run it is compared with)."""
     x0, branch = meta.initial_input, meta.branch
     usable = usable_interval(chain, meta)
     interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
@@ -178,14 +187,16 @@ def plan_drive(
         ends = [far, near]
     bound = rate_bound(model)
     hinges = [j for j in meta.joints if _is_hinge(model, j.joint)]
-    # The plan is solved on a grid of PLAN_POINTS times and interpolated to the steps: the
-    # inverse displacement costs a few closed-form evaluations per point, and a reference
-    # needs no more resolution (the verdicts judge the simulated motion, not the plan).
-    tc = np.linspace(min(0.0, float(t[0])), float(t[-1]), PLAN_POINTS)
 
-    def build(scale: float) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    def build(
+        scale: float, duration: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]:
+        # Solved on PLAN_POINTS times, interpolated to the steps later: the inverse
+        # displacement costs a few closed-form evaluations per point, and a reference needs
+        # no more resolution (the verdicts judge the simulated motion, not the plan).
+        tc = np.linspace(0.0, duration - SETTLE_TIME, PLAN_POINTS)
         waypoints = [float(theta0 + scale * (e - theta0)) for e in (theta0, *ends)]
-        out, rate = _legs(tc, waypoints, moving)
+        out, rate = _legs(tc, waypoints, max(duration - SETTLE_TIME, 1e-9))
         x = omap.input(out)
         jac = chain.jacobian(x, branch=branch)
         xdot = rate / jac[chain.output_name]
@@ -194,16 +205,31 @@ def plan_drive(
             default=0.0,
         )
         over = max(peak / bound, float(np.max(np.abs(xdot))) / input_rate_limit)
-        return x, xdot, out, peak, over
+        return tc, x, xdot, out, peak, over
 
-    scale = 1.0
-    xc, xdotc, outc, peak, over = build(scale)
-    for _ in range(4):  # the rates scale about linearly with the excursion
-        if over <= 1.0 or scale <= MIN_EXCURSION:
-            break
-        scale = max(MIN_EXCURSION, scale * 0.98 / over)
-        xc, xdotc, outc, peak, over = build(scale)
-    x, xdot, out = (np.interp(t, tc, v) for v in (xc, xdotc, outc))
+    if like is not None:
+        scale, duration = like.excursion, like.duration
+        tc, xc, xdotc, outc, peak, over = build(scale, duration)
+    else:
+        # Rates scale as excursion / duration: first take up to MAX_STRETCH more time,
+        # then shrink the excursion, down to MIN_EXCURSION.
+        scale, duration = 1.0, scenario.duration
+        tc, xc, xdotc, outc, peak, over = build(scale, duration)
+        if over > 1.0:
+            stretch = min(MAX_STRETCH, 1.02 * over)
+            duration = scenario.duration * stretch
+            tc, xc, xdotc, outc, peak, over = build(scale, duration)
+        for _ in range(4):
+            if over <= 1.0 or scale <= MIN_EXCURSION:
+                break
+            scale = max(MIN_EXCURSION, scale * 0.98 / over)
+            tc, xc, xdotc, outc, peak, over = build(scale, duration)
+    dt = float(model.opt.timestep)
+    nstep = max(1, round(duration / dt))
+    # At rest for the first SETTLE_TIME (the closure settles), then the legs.
+    t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
+    x, xdot, out = (np.interp(t, tc, v, left=v[0], right=v[-1]) for v in (xc, xdotc, outc))
+    xdot = np.where(t < 0, 0.0, xdot)
     return Plan(
         x=x,
         xdot=xdot,
@@ -216,6 +242,7 @@ def plan_drive(
         within_bound=over <= 1.0,
         peak_input_rate=float(np.max(np.abs(xdotc))),
         input_rate_limit=input_rate_limit,
+        duration=duration,
     )
 
 

@@ -62,8 +62,10 @@ def test_correct_designs_pass(kind: str) -> None:
     for r in results:
         assert r.passed, r.failure
         assert [name for name, _, _ in r.errors] == ["geometry", "kinematics", "dynamics"]
-        resolved = SHORT.at(1e-3)  # the builder's timestep
-        assert r.steps == resolved.nstep + resolved.halved().nstep
+        # The run at dt and its repeat at dt / 2, over the same planned motion (the
+        # scenario's 2 s, or stretched by the rate bound): twice as many steps at dt / 2 (to rounding).
+        nominal = SHORT.at(1e-3).nstep  # the builder's timestep
+        assert r.steps >= 3 * nominal - 1
 
 
 def test_result_does_not_depend_on_batch_or_threads() -> None:
@@ -111,7 +113,7 @@ def test_cli_json_and_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     assert doc["designs"] == doc["passed"] == 2
     assert set(doc["worst"]) == {"geometry", "kinematics", "dynamics"}
     assert doc["worst"]["dynamics"]["design"]["kind"] == "slider-crank"
-    assert doc["simulated_steps"] == 2 * 6000
+    assert doc["simulated_steps"] >= 2 * 6000  # the plan may stretch the 2 s
     assert main(["sweep", "nope", "--n", "2", "--seed", "1"]) == 2
     assert "known kinds" in capsys.readouterr().err
     assert main(["sweep", "cylinder-crank", "--n", "-1", "--seed", "1"]) == 2
