@@ -253,6 +253,7 @@ def test_write_baseline_refuses_a_failing_run(tmp_path: Path, run_cli: RunCli) -
     assert not (tmp_path / "b.json").exists()
 
 
+@pytest.mark.slow
 def test_write_baseline_then_compare(tmp_path: Path, run_cli: RunCli) -> None:
     r = run_cli(
         "run", "four-bar", "--write-baseline", "b.json", "--out", "out", *FAST, cwd=tmp_path

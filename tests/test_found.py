@@ -77,6 +77,7 @@ def test_validate_model_asks_for_validate_file_on_several_chains() -> None:
         validate_model(HAND_EXCAVATOR, drawing=False)
 
 
+@pytest.mark.slow
 def test_check_says_what_it_found(run_cli: RunCli, tmp_path: Path) -> None:
     result = run_cli("check", str(HAND_EXCAVATOR), "--out", str(tmp_path / "out"), "--json")
     assert result.returncode in (0, 1), result.stderr

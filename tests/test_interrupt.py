@@ -51,6 +51,7 @@ def _wait_for(path: Path, proc: subprocess.Popen[str], timeout: float = CLI_TIME
     ],
     ids=["SIGTERM-between-models", "SIGTERM-while-writing-outputs", "SIGINT-between-models"],
 )
+@pytest.mark.slow
 def test_interrupted_run_leaves_only_complete_outputs(
     tmp_path: Path, signum: signal.Signals, trigger: str, check_outputs: CheckOutputs
 ) -> None:

@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import pytest
 from conftest import CLI_TIMEOUT, FAST, bundled_names, popen_cli
 
 
@@ -18,6 +19,7 @@ def _without_timings(summary: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in summary.items() if k != "timings"}
 
 
+@pytest.mark.slow
 def test_two_identical_runs_give_identical_summaries(tmp_path: Path) -> None:
     works = [tmp_path / "first", tmp_path / "second"]
     procs = []

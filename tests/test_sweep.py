@@ -63,7 +63,7 @@ def test_correct_designs_pass(kind: str) -> None:
         assert r.passed, r.failure
         assert [name for name, _, _ in r.errors] == ["geometry", "kinematics", "dynamics"]
         # The run at dt and its repeat at dt / 2, over the same planned motion (the
-        # scenario's 2 s, or stretched by the rate bound): twice as many steps at dt / 2 (to rounding).
+        # scenario's 2 s, or stretched by the rate bound): twice the steps at dt / 2.
         nominal = SHORT.at(1e-3).nstep  # the builder's timestep
         assert r.steps >= 3 * nominal - 1
 
