@@ -30,7 +30,11 @@ import numpy as np
 
 from analytic.chain import Chain
 from mjcf.builder import SERVO_HZ, SERVO_ZETA
-from mjcf.constraints import effective_inertia, null_vector
+from mjcf.constraints import (
+    effective_inertia,
+    equality_jacobian,
+    mobilities_and_null_vectors,
+)
 from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
 from sim_validate.plan import Plan
@@ -125,13 +129,11 @@ def controls(
     meta: ModelMetadata,
     drive: Drive,
     plan: Plan,
-    *,
-    chain: Chain[Any] | None = None,
 ) -> FloatArray:
     """Controls (nstep, nu) that move the input along `plan`: the driving actuator's from
-    the formula of the module docstring, every other actuator's zero; with `chain`, the
-    static load along the planned poses is added (holding_forces). Not clipped to the
-    ctrlrange here: MuJoCo clamps, and `ctrl_shortfall` reports it."""
+    the formula of the module docstring, every other actuator's zero; the static load along
+    the planned poses is added where the plan carries it (`holding_load`). Not clipped to
+    the ctrlrange here: MuJoCo clamps, and `ctrl_shortfall` reports it."""
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     joint = meta.joint(meta.input_joint)
     gear = float(model.actuator_gear[aid, 0])
@@ -140,7 +142,7 @@ def controls(
     k = float(model.actuator_gainprm[aid, 0])
     b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
     ctrl = np.zeros((len(plan.x), model.nu))
-    held = holding_forces(model, meta, chain, plan.x) / gear if chain is not None else 0.0
+    held = np.interp(plan.x, *plan.load) / gear if plan.load is not None else 0.0 * plan.x
     ctrl[:, aid] = (-b1 * length - b2 * rate - b0 + held) / k
     if drive.velocity:
         vid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.replaces)
@@ -172,54 +174,49 @@ def input_rate_limit(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive) -
 
 # Analytic poses along the planned input at which the static load is evaluated (then
 # interpolated): it varies smoothly over a stroke held clear of the dead centres.
-HOLD_POINTS = 33
+HOLD_POINTS = 17
 
 
-def holding_force(model: mujoco.MjModel, meta: ModelMetadata, data: mujoco.MjData) -> float:
-    """The generalized force on the input joint that holds the mechanism at rest at the
-    pose in `data` against gravity and its joint springs: F = n . (qfrc_bias -
-    qfrc_passive), n the constraint null vector scaled to 1 on the input (virtual work along
-    the one admissible motion). `data` after mj_forward."""
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
-    n = null_vector(model, data)
-    n = n / n[int(model.jnt_dofadr[jid])]
-    return float(n @ (data.qfrc_bias - data.qfrc_passive))
-
-
-def holding_forces(
-    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], x: FloatArray
-) -> FloatArray:
-    """The static load on the input (holding_force) at the analytic poses of the inputs
-    `x`, from HOLD_POINTS poses over their span, interpolated. Near a dead centre it grows
-    without bound (the crank's weight held through a vanishing lever): without it the
-    servo sagged a crank 16 mm past its plan, over the dead centre (sweep cylinder-crank,
-    seed 2, design 0)."""
+def holding_load(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], plan: Plan
+) -> tuple[FloatArray, FloatArray]:
+    """The static load on the input at HOLD_POINTS analytic poses over the plan's span:
+    (inputs, loads), to interpolate. The load is the generalized force on the input joint
+    that holds the mechanism at rest against gravity and its joint springs, F = n .
+    (qfrc_bias - qfrc_passive), n the constraint null vector scaled to 1 on the input
+    (virtual work along the one admissible motion). Near a dead centre it grows without bound
+    (the crank's weight held through a vanishing lever): without it the servo sagged a crank
+    16 mm past its plan, over the dead centre (sweep cylinder-crank, seed 2, design 0). The
+    null vectors of all poses come from one batched SVD."""
     data = mujoco.MjData(model)
-    lo, hi = float(np.min(x)), float(np.max(x))
-    if hi - lo <= 0:
-        mujoco.mj_forward(model, data)
-        return np.full(len(x), holding_force(model, meta, data))
-    grid = np.linspace(lo, hi, HOLD_POINTS)
+    lo, hi = plan.span
+    grid = np.linspace(lo, hi, HOLD_POINTS) if hi > lo else np.array([lo])
     adr, qpos = pose_qpos(model, meta, chain, grid)
-    load = np.empty(HOLD_POINTS)
-    for k, q in enumerate(qpos):
+    jacs, bias = [], []
+    for q in qpos:
         data.qpos[:] = model.qpos0
         data.qpos[adr] = q
         mujoco.mj_forward(model, data)
-        load[k] = holding_force(model, meta, data)
-    return np.asarray(np.interp(x, grid, load), dtype=np.float64)
+        jacs.append(equality_jacobian(model, data))
+        bias.append(data.qfrc_bias - data.qfrc_passive)
+    _, null = mobilities_and_null_vectors(np.stack(jacs))
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    n_in = null[:, int(model.jnt_dofadr[jid])]
+    load = np.einsum("kv,kv->k", null, np.stack(bias)) / n_in
+    return grid, np.asarray(load, dtype=np.float64)
 
 
 def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
     """Why the driving actuator cannot command the plan ("" when it can): a ctrlrange that
     clamps the controls the plan needs (often a gear the ctrlrange was not scaled for). A
     position servo is judged on the controls of the planned positions alone: its velocity
-    feed-forward may be clamped near the stroke's ends at no cost to the motion."""
+    feed-forward and the held load may be clamped near the stroke's ends at little cost to
+    the motion."""
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     if not model.actuator_ctrllimited[aid]:
         return ""
     lo, hi = (float(v) for v in model.actuator_ctrlrange[aid])
-    steady = replace(plan, xdot=np.zeros_like(plan.xdot))
+    steady = replace(plan, xdot=np.zeros_like(plan.xdot), load=None)
     ctrl = controls(model, meta, drive, steady)
     need_lo, need_hi = float(np.min(ctrl[:, aid])), float(np.max(ctrl[:, aid]))
     slack = 1e-9 * max(1.0, abs(lo), abs(hi))

@@ -12,7 +12,7 @@ of convergence p = log2(error(dt) / error(dt/2)) confirms.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import mujoco
@@ -28,7 +28,13 @@ from sim_validate.diagnose import (
     implicit_damping,
     refsafe_clamp,
 )
-from sim_validate.drive import controls, ctrl_shortfall, input_rate_limit, joint_shortfall
+from sim_validate.drive import (
+    controls,
+    ctrl_shortfall,
+    holding_load,
+    input_rate_limit,
+    joint_shortfall,
+)
 from sim_validate.plan import Plan, plan_drive
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
@@ -73,7 +79,9 @@ def stroke_controls(
     plan = plan_drive(
         model, subject.meta, subject.chain, scenario, input_rate_limit=limit, like=like
     )
-    ctrl = controls(model, subject.meta, subject.drive, plan, chain=subject.chain)
+    if plan.load is None:
+        plan = replace(plan, load=holding_load(model, subject.meta, subject.chain, plan))
+    ctrl = controls(model, subject.meta, subject.drive, plan)
     return model, ctrl, plan
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -91,6 +91,11 @@ class Plan:
     peak_input_rate: float = 0.0  # [input unit/s]
     input_rate_limit: float = math.inf  # what the actuator can move the input at
     duration: float = 0.0  # [s] of the run: the scenario's, or stretched (MAX_STRETCH)
+    # The motion as solved, on PLAN_POINTS times (time, x, xdot, output), and the static
+    # load along it (input grid, load; sim_validate.drive.holding_forces): reused by a plan
+    # `like` this one at another timestep.
+    solved: tuple[FloatArray, ...] = field(default=(), repr=False, compare=False)
+    load: tuple[FloatArray, FloatArray] | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -170,6 +175,8 @@ def plan_drive(
     ctrlrange), kept like the integrator's rate bound. `like`: the same motion (duration
     and excursion) as that plan, at this model's timestep (the dynamics verdict's dt / 2
     repeat must move the mechanism exactly as the run it is compared with)."""
+    if like is not None:
+        return _resampled(like, model)
     x0, branch = meta.initial_input, meta.branch
     usable = usable_interval(chain, meta)
     interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
@@ -207,35 +214,24 @@ def plan_drive(
         over = max(peak / bound, float(np.max(np.abs(xdot))) / input_rate_limit)
         return tc, x, xdot, out, peak, over
 
-    if like is not None:
-        scale, duration = like.excursion, like.duration
+    # Rates scale as excursion / duration: first take up to MAX_STRETCH more time, then
+    # shrink the excursion, down to MIN_EXCURSION.
+    scale, duration = 1.0, scenario.duration
+    tc, xc, xdotc, outc, peak, over = build(scale, duration)
+    if over > 1.0:
+        duration = scenario.duration * min(MAX_STRETCH, 1.02 * over)
         tc, xc, xdotc, outc, peak, over = build(scale, duration)
-    else:
-        # Rates scale as excursion / duration: first take up to MAX_STRETCH more time,
-        # then shrink the excursion, down to MIN_EXCURSION.
-        scale, duration = 1.0, scenario.duration
+    for _ in range(4):
+        if over <= 1.0 or scale <= MIN_EXCURSION:
+            break
+        scale = max(MIN_EXCURSION, scale * 0.98 / over)
         tc, xc, xdotc, outc, peak, over = build(scale, duration)
-        if over > 1.0:
-            stretch = min(MAX_STRETCH, 1.02 * over)
-            duration = scenario.duration * stretch
-            tc, xc, xdotc, outc, peak, over = build(scale, duration)
-        for _ in range(4):
-            if over <= 1.0 or scale <= MIN_EXCURSION:
-                break
-            scale = max(MIN_EXCURSION, scale * 0.98 / over)
-            tc, xc, xdotc, outc, peak, over = build(scale, duration)
-    dt = float(model.opt.timestep)
-    nstep = max(1, round(duration / dt))
-    # At rest for the first SETTLE_TIME (the closure settles), then the legs.
-    t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
-    x, xdot, out = (np.interp(t, tc, v, left=v[0], right=v[-1]) for v in (xc, xdotc, outc))
-    xdot = np.where(t < 0, 0.0, xdot)
-    return Plan(
-        x=x,
-        xdot=xdot,
-        output=out,
+    solved = Plan(
+        x=xc,
+        xdot=xdotc,
+        output=outc,
         usable=usable,
-        span=(float(np.min(x)), float(np.max(x))),
+        span=(float(np.min(xc)), float(np.max(xc))),
         excursion=scale,
         peak_rate=peak,
         rate_bound=bound,
@@ -243,6 +239,27 @@ def plan_drive(
         peak_input_rate=float(np.max(np.abs(xdotc))),
         input_rate_limit=input_rate_limit,
         duration=duration,
+        solved=(tc, xc, xdotc, outc),
+    )
+    return _resampled(solved, model)
+
+
+def _resampled(plan: Plan, model: mujoco.MjModel) -> Plan:
+    """`plan`'s motion at the steps of `model`'s timestep: at rest for SETTLE_TIME, then the
+    solved legs, interpolated to the middle of every step."""
+    dt = float(model.opt.timestep)
+    nstep = max(1, round(plan.duration / dt))
+    t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
+    tc, xc, xdotc, outc = plan.solved
+    x, xdot, out = (np.interp(t, tc, v, left=v[0], right=v[-1]) for v in (xc, xdotc, outc))
+    xdot = np.where(t < 0, 0.0, xdot)
+    return replace(
+        plan,
+        x=x,
+        xdot=xdot,
+        output=out,
+        span=(float(np.min(x)), float(np.max(x))),
+        rate_bound=rate_bound(model),
     )
 
 
