@@ -22,10 +22,11 @@ from analytic.chain import Chain, FloatArray, wrap_angle
 from analytic.errors import AssemblyError
 
 # Grid on which the monotone output is tabulated before Newton refines the interpolation.
-INVERSE_GRID = 1025
+INVERSE_GRID = 513
 
-# Newton steps after interpolation: the interpolation error on a 1025-point grid is
-# ~(range / 1024)^2 times the curvature, so two steps reach round-off; a third is margin.
+# Newton steps after interpolation: the interpolation error on a 513-point grid is
+# ~(range / 512)^2 times the curvature, so two steps reach round-off; a third is margin
+# (the round trip measures <= 1e-15 of the range, tests/test_analytic_inverse.py).
 NEWTON_STEPS = 3
 
 

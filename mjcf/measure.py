@@ -254,8 +254,14 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     for point in md.sites:
         v = probe.site(point) - origin
         points[point] = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+    declared = md.parameters
+    same = set(params) == set(declared) and all(
+        abs(params[k] - declared[k]) <= GEOMETRY_TOL for k in params
+    )
     try:
-        chain = make_chain(md.kind, params)
+        # The declared chain where the model measures as it (to GEOMETRY_TOL): the same
+        # branch answer, and no second construction of a series chain (~30 ms each).
+        chain = make_chain(md.kind, declared if same else params)
     except SimValidateError as exc:
         raise ModelGeometryError(
             f"the model measures as no {md.kind}: {exc} (measured {params})"

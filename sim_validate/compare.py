@@ -42,6 +42,12 @@ from sim_validate.trace import BoolArray, FloatArray, RateTrace
 SETTLE_TIME = 0.1
 
 
+# Deviation from the declared branch's pose [rad] above which the other branches' poses are
+# evaluated too (sim_validate.dynamics.BRANCH_TOL decides; this only saves the work where
+# the model sits on its branch: correct models deviate <= 1e-5 rad).
+BRANCH_NEAR = 1e-3
+
+
 def pairing_rule(model: mujoco.MjModel) -> str:
     """'post-step' for RK4, 'midpoint' for the semi-implicit integrators (module docstring)."""
     return "post-step" if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else "midpoint"
@@ -152,12 +158,18 @@ def compare(
         rates.append(RateTrace(jmap.coordinate, name, unit, simulated, predicted, err))
     inside = ~outside
     deviation = _pose_deviation(model, meta, chain, paired, x_eval, inside, meta.branch)
-    others = [
-        _pose_deviation(model, meta, chain, paired, x_eval, inside, b)
-        for b in chain.branches()
-        if b != meta.branch
-    ]
-    other = np.min(np.stack(others), axis=0) if others else np.full(len(x), np.inf)
+    # The other branches only where the model is off its own (on a correct run, nowhere).
+    far = np.flatnonzero(deviation > BRANCH_NEAR)
+    other = np.full(len(x), np.inf)
+    if far.size:
+        sub = Paired(paired.time[far], paired.qpos[far], paired.qvel[far])
+        others = [
+            _pose_deviation(model, meta, chain, sub, x_eval[far], inside[far], b)
+            for b in chain.branches()
+            if b != meta.branch
+        ]
+        if others:
+            other[far] = np.min(np.stack(others), axis=0)
     return Comparison(x, xdot, tuple(rates), excluded, settling, outside, error, deviation, other)
 
 

@@ -66,9 +66,9 @@ MAX_STRETCH = 2.0
 MIN_EXCURSION = 0.25
 
 # Times at which the plan is solved (then interpolated to every step): over a 2 s plan one
-# point per 5 ms, where the planned input's curvature leaves a linear interpolation within
-# ~1e-6 of the stroke.
-PLAN_POINTS = 401
+# point per 10 ms, where the planned input's curvature leaves a linear interpolation within
+# ~1e-5 of the stroke (a reference for the servo: the verdicts judge the simulated motion).
+PLAN_POINTS = 201
 
 # Distance kept from every singular input, as a fraction of the input range: twice the
 # neighbourhood whose samples are not judged, so that the planned motion is judged whole.
@@ -251,8 +251,8 @@ def _resampled(plan: Plan, model: mujoco.MjModel) -> Plan:
     nstep = max(1, round(plan.duration / dt))
     t = np.asarray((np.arange(nstep) + 0.5) * dt - SETTLE_TIME, dtype=np.float64)
     tc, xc, xdotc, outc = plan.solved
-    x, xdot, out = (np.interp(t, tc, v, left=v[0], right=v[-1]) for v in (xc, xdotc, outc))
-    xdot = np.where(t < 0, 0.0, xdot)
+    x, xdot = _hermite(t, tc, xc, xdotc)
+    out = np.interp(t, tc, outc, left=outc[0], right=outc[-1])
     return replace(
         plan,
         x=x,
@@ -260,6 +260,30 @@ def _resampled(plan: Plan, model: mujoco.MjModel) -> Plan:
         output=out,
         span=(float(np.min(x)), float(np.max(x))),
         rate_bound=rate_bound(model),
+    )
+
+
+def _hermite(
+    t: FloatArray, tc: FloatArray, x: FloatArray, xdot: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """x and its rate at times t from the cubic Hermite interpolation of (x, xdot) solved at
+    times tc, constant outside: the reference and its feed-forward rate consistent (a
+    linear interpolation of both kinked the servo's force every solved point, which an
+    implicit integrator's damping turned into a 1.4e-4 closure violation)."""
+    tt = np.clip(t, tc[0], tc[-1])
+    k = np.clip(np.searchsorted(tc, tt, side="right") - 1, 0, len(tc) - 2)
+    h = tc[k + 1] - tc[k]
+    u = (tt - tc[k]) / h
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    pos = h00 * x[k] + h10 * h * xdot[k] + h01 * x[k + 1] + h11 * h * xdot[k + 1]
+    d00, d10 = (6 * u**2 - 6 * u) / h, 3 * u**2 - 4 * u + 1
+    d01, d11 = (-6 * u**2 + 6 * u) / h, 3 * u**2 - 2 * u
+    rate = d00 * x[k] + d10 * xdot[k] + d01 * x[k + 1] + d11 * xdot[k + 1]
+    outside = (t < tc[0]) | (t > tc[-1])
+    return (
+        np.asarray(pos, dtype=np.float64),
+        np.asarray(np.where(outside, 0.0, rate), dtype=np.float64),
     )
 
 
