@@ -92,8 +92,11 @@ def _solref(spec: mujoco.MjSpec) -> None:
 
 
 def _solimp(spec: mujoco.MjSpec) -> None:
+    # solref kept at the builder's stiff direct form. Measured with it (cylinder crank):
+    # MuJoCo's default solimp (0.9 0.95) 1.3e-5, 0.5 0.6 9.5e-5, both within the tolerance
+    # (the baseline catches them: 5.7x and 40x the stored figure), 0.3 0.4 1.7e-4.
     for e in spec.equalities:
-        e.solimp = [0.5, 0.6, 0.001, 0.5, 2.0]  # solref kept
+        e.solimp = [0.3, 0.4, 0.001, 0.5, 2.0]
 
 
 def _both(spec: mujoco.MjSpec) -> None:
