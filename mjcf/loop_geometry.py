@@ -27,7 +27,7 @@ from analytic.series import SECOND_PREFIX as OUT
 from analytic.slider_crank import SliderCrank
 from mjcf.constraints import FloatArray
 from mjcf.kinds import KINDS, make_chain
-from mjcf.measure import plane_basis
+from mjcf.measure import nearest_branch, plane_basis
 from mjcf.tree import Cycle
 
 # A guide link whose four-bar pin lies off the line from its pivot to its cylinder pin by
@@ -133,19 +133,6 @@ def _roles(
     return out
 
 
-def _branch(chain: Chain[Any], x: float, measured: dict[str, FloatArray]) -> tuple[Any, float]:
-    best: tuple[Any, float] = (None, math.inf)
-    for b in chain.branches():
-        try:
-            pts = chain.points(x, branch=b)
-        except SimValidateError:
-            continue
-        err = max(float(np.linalg.norm(pts[k] - v)) for k, v in measured.items() if k in pts)
-        if err < best[1]:
-            best = (b, err)
-    return best
-
-
 def _finish(
     kind: str,
     params: dict[str, float],
@@ -168,7 +155,7 @@ def _finish(
     for name, (_, w) in points.items():
         v = plane.p(w) - origin
         local[name] = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
-    branch, err = _branch(chain, x0, local)
+    branch, err = nearest_branch(chain, x0, local)
     if branch is None:
         return f"the {kind} {params} does not assemble at its measured input {x0:.9g}"
     output = next(

@@ -229,7 +229,9 @@ def measure_excavator(p: _Probe) -> Measured:
     return {**first, **second, "alpha": _wrap(ground2 - ground)}, s, r, ground
 
 
-def _branch(chain: Chain[Any], x: float, measured: dict[str, FloatArray]) -> tuple[Any, float]:
+def nearest_branch(
+    chain: Chain[Any], x: float, measured: dict[str, FloatArray]
+) -> tuple[Any, float]:
     """The branch whose analytic points at input x lie nearest the measured points."""
     best: tuple[Any, float] = (None, math.inf)
     for b in chain.branches():
@@ -266,7 +268,7 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
         raise ModelGeometryError(
             f"the model measures as no {md.kind}: {exc} (measured {params})"
         ) from exc
-    branch, branch_err = _branch(chain, x0, points)
+    branch, branch_err = nearest_branch(chain, x0, points)
     tilt = 0.0  # hinge axes must be normal to the plane, slide axes in it
     for j in md.joints:
         jid = int(mujoco.mj_name2id(loaded.model, mujoco.mjtObj.mjOBJ_JOINT, j.joint))
