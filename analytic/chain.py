@@ -127,6 +127,11 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
     return np.asarray(np.mod(np.asarray(angle) + np.pi, 2.0 * np.pi) - np.pi, dtype=np.float64)
 
 
+def wrap(angle: float) -> float:
+    """A scalar angle [rad] reduced into [-pi, pi) (wrap_angle for one number)."""
+    return float(wrap_angle(angle))
+
+
 def as_float_array(x: ArrayLike, name: str) -> FloatArray:
     """`x` as a float array; a clear error for NaN or inf, which no chain can be at."""
     arr = np.asarray(x, dtype=np.float64)

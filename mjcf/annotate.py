@@ -17,6 +17,7 @@ from typing import Any
 
 import mujoco
 
+from analytic.chain import wrap
 from mjcf.custom_fields import PREFIX, read_chains, write_metadata
 from mjcf.errors import ModelError
 from mjcf.kinds import make_chain
@@ -102,7 +103,7 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
 def _differs(a: float, b: float, unit: str, tol: float) -> bool:
     d = a - b
     if unit == "rad":
-        d = (d + math.pi) % (2 * math.pi) - math.pi
+        d = wrap(d)
     return not abs(d) <= tol
 
 

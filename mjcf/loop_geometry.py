@@ -19,7 +19,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from analytic.chain import Chain
+from analytic.chain import Chain, wrap
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import SimValidateError
 from analytic.four_bar import FourBar
@@ -105,10 +105,6 @@ def _angle(v: FloatArray) -> float:
     return math.atan2(float(v[1]), float(v[0]))
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _roles(
     kind: str, cycle: Cycle, coords: tuple[str, ...], n: FloatArray, model: mujoco.MjModel
 ) -> dict[int, JointRole]:
@@ -136,6 +132,7 @@ def _roles(
 def _finish(
     kind: str,
     params: dict[str, float],
+    *,
     x0: float,
     origin: FloatArray,
     ground: float,
@@ -238,7 +235,17 @@ def measure_simple(
         s_joint = cycle.pins[2].joint
         roles[s_joint] = JointRole(s_joint, "input", "s", "", sign)
         return _finish(
-            kind, params, x0, origin, ground, points, roles, plane, cuts, s_joint, cycle.path.ground
+            kind,
+            params,
+            x0=x0,
+            origin=origin,
+            ground=ground,
+            points=points,
+            roles=roles,
+            plane=plane,
+            cuts=cuts,
+            input_joint=s_joint,
+            ground_body=cycle.path.ground,
         )
     if kind == FourBar.kind:
         o2_pin, a_pin, b_pin, o4_pin = cycle.pins
@@ -252,19 +259,19 @@ def measure_simple(
             "l4": float(np.linalg.norm(b_rocker - o4)),
         }
         ground = _angle(o4 - o2)
-        x0 = _wrap(_angle(a_crank - o2) - ground)
+        x0 = wrap(_angle(a_crank - o2) - ground)
         return _finish(
             kind,
             params,
-            x0,
-            o2,
-            ground,
-            points,
-            roles,
-            plane,
-            cuts,
-            o2_pin.joint,
-            cycle.path.ground,
+            x0=x0,
+            origin=o2,
+            ground=ground,
+            points=points,
+            roles=roles,
+            plane=plane,
+            cuts=cuts,
+            input_joint=o2_pin.joint,
+            ground_body=cycle.path.ground,
         )
     o_pin, a_pin, b_pin, s_pin = cycle.pins  # slider-crank
     o = plane.p(o_pin.after)
@@ -282,15 +289,15 @@ def measure_simple(
     return _finish(
         kind,
         params,
-        float(d @ u),
-        o,
-        _angle(u),
-        points,
-        roles,
-        plane,
-        cuts,
-        s_pin.joint,
-        cycle.path.ground,
+        x0=float(d @ u),
+        origin=o,
+        ground=_angle(u),
+        points=points,
+        roles=roles,
+        plane=plane,
+        cuts=cuts,
+        input_joint=s_pin.joint,
+        ground_body=cycle.path.ground,
     )
 
 
@@ -320,7 +327,7 @@ def measure_series(
     o4 = plane.p(o4_pin.before)
     a_crank, a_coupler = plane.p(a_pin.before), plane.p(a_pin.after)
     b_coupler, b_rocker = plane.p(b_pin.before), plane.p(b_pin.after)
-    bend = abs(_wrap(_angle(a_crank - r) - _angle(q_crank - r)))
+    bend = abs(wrap(_angle(a_crank - r) - _angle(q_crank - r)))
     if bend > BEND_TOL:
         return (
             f"a guide link bent by {bend:.3g} rad (its four-bar pin off the line from its pivot "
@@ -332,7 +339,7 @@ def measure_series(
             OUT + "l2": float(np.linalg.norm(a_crank - r)),
             OUT + "l3": float(np.linalg.norm(b_coupler - a_coupler)),
             OUT + "l4": float(np.linalg.norm(b_rocker - o4)),
-            "alpha": _wrap(_angle(o4 - r) - ground),
+            "alpha": wrap(_angle(o4 - r) - ground),
         }
     )
     roles = _roles(CylinderCrank.kind, cc, LINK_COORDINATES[CylinderCrank.kind], plane.n, model)
@@ -346,5 +353,15 @@ def measure_series(
     points.update(more)  # the four-bar's O2 is the cylinder crank's R
     cuts.update(more_cuts)
     return _finish(
-        series_kind(), params, x0, r, ground, points, roles, plane, cuts, s_joint, cc.path.ground
+        series_kind(),
+        params,
+        x0=x0,
+        origin=r,
+        ground=ground,
+        points=points,
+        roles=roles,
+        plane=plane,
+        cuts=cuts,
+        input_joint=s_joint,
+        ground_body=cc.path.ground,
     )

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from analytic.chain import Chain, wrap_angle
+from analytic.chain import Chain, wrap
 from analytic.errors import SimValidateError
 from analytic.series import SECOND_PREFIX
 from mjcf.constraints import FloatArray, loop_residual
@@ -73,10 +73,6 @@ class Mismatch(NamedTuple):
 
 def _angle(v: FloatArray) -> float:
     return math.atan2(float(v[1]), float(v[0]))
-
-
-def _wrap(a: float) -> float:
-    return float(wrap_angle(a))
 
 
 def _cross(a: FloatArray, b: FloatArray) -> float:
@@ -204,7 +200,7 @@ def measure_four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) 
         prefix + "l4": float(np.linalg.norm(b_r - o4)),
     }
     ground = _angle(o4 - o2)
-    return params, _wrap(_angle(a - o2) - ground), o2, ground
+    return params, wrap(_angle(a - o2) - ground), o2, ground
 
 
 def measure_slider_crank(p: _Probe) -> Measured:
@@ -226,7 +222,7 @@ def measure_excavator(p: _Probe) -> Measured:
     from R -> P to R -> O4."""
     first, s, r, ground = measure_cylinder_crank(p)
     second, _, _, ground2 = measure_four_bar(p, SECOND_PREFIX, o2=r)
-    return {**first, **second, "alpha": _wrap(ground2 - ground)}, s, r, ground
+    return {**first, **second, "alpha": wrap(ground2 - ground)}, s, r, ground
 
 
 def nearest_branch(
@@ -300,12 +296,12 @@ def compare_geometry(
     for name, declared in metadata.parameters.items():
         unit = metadata.units.get(name, "m")
         got = measured.parameters.get(name, math.nan)
-        diff = _wrap(got - declared) if unit == "rad" else got - declared
+        diff = wrap(got - declared) if unit == "rad" else got - declared
         if not abs(diff) <= tol:
             out.append(Mismatch(name, float(declared), float(got), unit))
     x_unit = measured.input_unit
     dx = measured.initial_input - metadata.initial_input
-    if not abs(_wrap(dx) if x_unit == "rad" else dx) <= tol:
+    if not abs(wrap(dx) if x_unit == "rad" else dx) <= tol:
         out.append(
             Mismatch("initial_input", metadata.initial_input, measured.initial_input, x_unit)
         )

@@ -20,14 +20,13 @@ and free inputs' degrees of freedom.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from analytic.chain import Chain
+from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
 from mjcf.classify import classify, describe_loop
 from mjcf.constraints import mobility
@@ -166,10 +165,6 @@ def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
     return out
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _add_site(spec: mujoco.MjSpec, body: str, name: str, pos: Any) -> None:
     if any(s.name == name for s in spec.sites):
         return  # an annotated copy recognised again: the site is there already
@@ -233,7 +228,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
         while name in names:
             name += "_"
         names.append(name)
-        recognised.append(_metadata(spec, model, data, found, group, name, acts))
+        recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free)
@@ -259,6 +254,7 @@ def _metadata(
     model: mujoco.MjModel,
     data: mujoco.MjData,
     found: Classified,
+    *,
     group: list[LoopPath],
     name: str,
     acts: dict[int, list[int]],
@@ -274,7 +270,7 @@ def _metadata(
         value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
         offset = value - r.sign * qpos0
         if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            offset = _wrap(offset)
+            offset = wrap(offset)
         joints.append(JointMap(jname(r.joint), r.role, r.coordinate, r.relative_to, offset, r.sign))
     loops, sites = [], {}
     for p in group:

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from analytic.errors import SimValidateError
 from mjcf.atomic import write_text
+from sim_validate.errors import BaselineError
 
 BASELINE_SCHEMA = 1
 
@@ -55,11 +55,6 @@ ERROR_FLOOR = 1e-12
 # the ~2,000 samples of a 2 s run at 1 ms newly excluded, more than a change of the
 # settling window or of a singular neighbourhood's edge by a few samples.
 COVERAGE_SHRINK = 0.05
-
-
-class BaselineError(SimValidateError):
-    """A baseline file that cannot be used: missing, not JSON, not a baseline, or of
-    another schema. The message names the file and how to write a new one."""
 
 
 @dataclass(frozen=True)

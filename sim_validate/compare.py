@@ -157,14 +157,18 @@ def compare(
         )
         rates.append(RateTrace(jmap.coordinate, name, unit, simulated, predicted, err))
     inside = ~outside
-    deviation = _pose_deviation(model, meta, chain, paired, x_eval, inside, meta.branch)
+    deviation = _pose_deviation(
+        model, meta, chain, paired=paired, x=x_eval, inside=inside, branch=meta.branch
+    )
     # The other branches only where the model is off its own (on a correct run, nowhere).
     far = np.flatnonzero(deviation > BRANCH_NEAR)
     other = np.full(len(x), np.inf)
     if far.size:
         sub = Paired(paired.time[far], paired.qpos[far], paired.qvel[far])
         others = [
-            _pose_deviation(model, meta, chain, sub, x_eval[far], inside[far], b)
+            _pose_deviation(
+                model, meta, chain, paired=sub, x=x_eval[far], inside=inside[far], branch=b
+            )
             for b in chain.branches()
             if b != meta.branch
         ]
@@ -177,6 +181,7 @@ def _pose_deviation(
     model: mujoco.MjModel,
     meta: ModelMetadata,
     chain: Chain[object],
+    *,
     paired: Paired,
     x: FloatArray,
     inside: BoolArray,

@@ -99,12 +99,20 @@ def judge_run(
     paired = pair(traj.time[:stop], traj.qpos[:stop], traj.qvel[:stop], pairing_rule(model))
     comparison = compare(model, subject.meta, subject.chain, paired) if len(paired.time) else None
     positions = subject.instrumented.positions(traj.sensordata[: max(stop - 1, 0)])
-    trace = _trace(subject, scenario_name, comparison, paired, traj.time, positions)
+    trace = _trace(
+        subject,
+        scenario_name=scenario_name,
+        comparison=comparison,
+        paired=paired,
+        state_time=traj.time,
+        positions=positions,
+    )
     return ScenarioRun(scenario, traj, comparison, trace, plan, paired, model)
 
 
 def _trace(
     subject: Subject,
+    *,
     scenario_name: str,
     comparison: Comparison | None,
     paired: Paired,

@@ -33,3 +33,8 @@ class SweepError(SimValidateError, ValueError):
 
 class BenchError(SimValidateError, ValueError):
     """A benchmark that cannot run: an unknown model, a repeat count < 1."""
+
+
+class BaselineError(SimValidateError):
+    """A baseline file that cannot be used: missing, not JSON, not a baseline, or of
+    another schema. The message names the file and how to write a new one."""
