@@ -43,10 +43,11 @@ from sim_validate.verdict import DYNAMICS_TOL
 # bundled models driven over their stroke in 0.25 to 4 s (peak hinge rates w = 1 to 25
 # rad/s) at dt = 1 ms: the relative dynamics error is err ~ c w^2 dt (order ~1 in dt,
 # ~2 in w), c = 1.4e-4 s (four-bar), 3e-4 s (slider-crank), 5e-4 s (excavator), 1.0e-3 s
-# (cylinder crank, the cylinder's angle); over sweeps of 300 designs per kind (seeds 1, 2)
-# up to 2.5e-3 s (cylinder cranks whose cylinder angle turns slowly next to the crank, its
-# own peak small). The bound takes that worst with a margin of 1.2.
-EULER_ERROR_COEFF = 3e-3  # [s]
+# (cylinder crank, the cylinder's angle); over sweeps of 1000 designs per kind (seeds 1,
+# 2, 3) up to 3.7e-3 s (excavator, seed 3, design 221: the cylinder's angle, turning at
+# 0.12 rad/s next to a guide link at 1.7 rad/s, judged against its own small peak). The
+# bound takes that worst with a margin of 1.2.
+EULER_ERROR_COEFF = 4.5e-3  # [s]
 # RK4 with post-step pairing: err ~ k4 w dt^4.6 (measured on the bundled cylinder crank:
 # 1.05e-5 per rad/s at dt = 1 ms, order 4.6, against Euler's c w^2 dt); bounded like Euler
 # at the model's timestep with its own coefficient, c4 = 1.05e-5 s / rad at 1 ms, margin 1.5.
