@@ -230,3 +230,23 @@ def test_a_link_one_percent_long_fails_geometry_without_compliance_advice(
     for v in report.verdicts.values():
         assert v.cause in (None, "geometry"), (v.name, v.cause)
         assert not any("solref" in f or "too soft" in f for f in v.findings), v.findings
+
+
+@pytest.mark.parametrize(
+    ("kind", "seed", "index"), [("cylinder-crank", 11, 299), ("excavator", 12, 260)]
+)
+def test_designs_that_failed_a_correct_model_pass_at_the_floor(
+    kind: str, seed: int, index: int
+) -> None:
+    """The issue's two: a stroke ending 1 mm short of a dead centre (the old drive's servo
+    overshot over it: 2.04), and an excavator at 1.24e-4 of real Euler error under the old
+    drive. Planned from the output: 9.2e-7 and 1.9e-6 measured."""
+    import itertools
+
+    from sim_validate.designs import draw_designs
+    from sim_validate.sweep import evaluate_design
+
+    design = next(itertools.islice(draw_designs(kind, index + 1, seed), index, None))
+    result = evaluate_design(design, Scenario())
+    assert result.passed, result.failure
+    assert dict((n, e) for n, e, _ in result.errors)["dynamics"] <= 1e-5
