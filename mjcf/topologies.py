@@ -7,6 +7,7 @@ analytic coordinates (`chain.pose`); nothing is computed here but visual extents
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -138,8 +139,46 @@ def _unit(angle: float) -> np.ndarray:
 # analytic coordinates; nothing is computed but visual extents (a barrel's length).
 
 
+def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, float, float]:
+    """(back, front, rod) [m]: the barrel runs from `back` behind F to `front` ahead of it
+    along the cylinder axis, the rod from the piston end Q `rod` back towards F, so that
+    over the whole stroke [s_lo, s_hi] the rod's inner end (s - rod from F) stays inside
+    the barrel with a margin, and at s_lo the barrel ends a tenth of s_lo short of Q.
+
+    Until issue 12 the barrel was 0.9 s_lo long from F and the rod 0.8 s_lo: on the
+    bundled crank (stroke 0.26-0.73 m) the rod left the barrel for more than half the
+    stroke. Now the barrel is s_hi - s_lo + 2 margins longer than the stroke needs and may
+    reach behind the pivot P (a trunnion mount); the cylinder and piston bodies weigh more
+    accordingly (steel, the barrel a tube at a third of the density): see the README.
+    """
+    s_lo, s_hi = stroke
+    margin = 2.0 * radius
+    front = 0.9 * s_lo
+    rod = s_hi - front + margin  # inner end at front - margin when s = s_hi
+    back = max(margin, rod - s_lo + margin)  # inner end at s_lo - rod >= -back + margin
+    return back, front, rod
+
+
+def _mount(a: Assembly, point: str) -> None:
+    """A bearing block under a ground pivot: the ground, drawn (no mass: it is the world)."""
+    h = 2.5 * a.radius
+    centre = a.p(point) - np.array([0.0, 0.0, h])
+    a.bodies["world"].add_geom(
+        default=a.cls("ground"),
+        name=f"mount_{point}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=a.local("world", centre),
+        size=[1.6 * h, 1.5 * a.radius, h],
+    )
+
+
 def cylinder_crank(
-    a: Assembly, stroke: tuple[float, float], *, crank: str = "crank", crank_role: str = "crank"
+    a: Assembly,
+    stroke: tuple[float, float],
+    *,
+    crank: str = "crank",
+    crank_role: str = "crank",
+    mounts: bool = True,
 ) -> str:
     """3R1P type II: crank R->Q and cylinder pinned to ground at R and P, the piston
     sliding in the cylinder along u (the cylinder axis, angle psi), its end pinned to the
@@ -147,6 +186,9 @@ def cylinder_crank(
     a.site("world", "R", "R")
     a.site("world", "P", "P")
     a.capsule("world", "ground_RP", a.p("R"), a.p("P"), "ground")
+    if mounts:
+        _mount(a, "R")
+        _mount(a, "P")
 
     a.body(crank, "world", "R")
     a.hinge(crank, f"{crank}_hinge", role=crank_role, coordinate="theta2")
@@ -158,12 +200,13 @@ def cylinder_crank(
     a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4")
     if np.linalg.norm(a.p("F") - a.p("P")) > 1e-9 * a.scale:
         a.capsule("cylinder", "offset_arm", a.p("P"), a.p("F"), "cylinder")
-    a.capsule("cylinder", "barrel", a.p("F"), a.p("F") + 0.9 * stroke[0] * u, "cylinder", 1.5)
+    back, front, rod = _barrel_and_rod(stroke, a.radius)
+    a.capsule("cylinder", "barrel", a.p("F") - back * u, a.p("F") + front * u, "cylinder", 1.5)
     a.site("cylinder", "F", "F")
 
     a.body("piston", "cylinder", "Q")
     a.slide("piston", "piston_slide", role="input", coordinate="s", axis=u)
-    a.capsule("piston", "rod", a.p("Q") - 0.8 * stroke[0] * u, a.p("Q"), "rod", 0.8)
+    a.capsule("piston", "rod", a.p("Q") - rod * u, a.p("Q"), "rod", 0.8)
     q_piston = a.site("piston", "Q_piston", "Q")
     a.connect(
         "loop_Q",
@@ -197,6 +240,9 @@ def _four_bar(
         a.site(crank, "A_crank", pa)
     a.site("world", "O4", o4)
     a.capsule("world", "ground_O2O4", a.p(o2), a.p(o4), "ground")
+    if not prefix:  # the excavator's ground is its arm: no bearing blocks
+        _mount(a, o2)
+        _mount(a, o4)
 
     a.body(coupler, crank, pa)
     a.hinge(
@@ -233,6 +279,7 @@ def slider_crank(a: Assembly, stroke: tuple[float, float]) -> None:
     """3R1P type I (offset slider-crank): crank O->A, rod A->B, slider pinned at B sliding
     along +x on the line y = e. Cut at B; the slider is driven."""
     a.site("world", "O", "O")
+    _mount(a, "O")
     a.body("crank", "world", "O")
     a.hinge("crank", "crank_hinge", role="crank", coordinate="theta2")
     a.capsule("crank", "crank", a.p("O"), a.p("A"), "crank")
@@ -276,7 +323,7 @@ def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
     the bucket linkage (4R: guide link = crank O2->A with O2 = R and A = Q, H-link A->B,
     bucket O4->B). The rod end, the guide link's tip and the H-link's pin are one pin Q.
     Two loops, cut at Q and at B."""
-    guide = cylinder_crank(a, stroke, crank="guide_link")
+    guide = cylinder_crank(a, stroke, crank="guide_link", mounts=False)
     a.sites.setdefault("out.O2", a.sites["R"])
     if np.linalg.norm(a.p("out.A") - a.p("Q")) <= 1e-12 * a.scale:
         a.sites.setdefault("out.A", a.sites["Q"])  # the shared pin (out.l2 = l2)
@@ -291,14 +338,36 @@ def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
         why="Loop R-Q-B-O4 (guide link, H-link, bucket, arm) is cut at the bucket's link pin\n"
         "B; this connect closes it. With loop_Q the mechanism keeps mobility one.",
     )
-    # The bucket's shell: the mass (~500 kg) sits below and beyond the pins.
+    _bucket_shell(a)
+
+
+# The bucket's profile in its own plane frame (d: from B through O4, n: d turned +90 deg),
+# from O4 [m]: back plate, floor, lip; an open shell, so the linkage stays visible.
+BUCKET_PROFILE = ((0.0, 0.0), (0.75, -0.1), (1.1, 0.2), (1.15, 0.6), (0.95, 0.95))
+BUCKET_MASS = 450.0  # [kg] spread over the plates by length (the box before weighed 450)
+BUCKET_PLATE = 0.03  # [m] half-thickness of a plate
+BUCKET_HALF_WIDTH = 0.5  # [m] along y
+
+
+def _bucket_shell(a: Assembly) -> None:
+    """The bucket as plates along BUCKET_PROFILE. Until issue 12 it was a solid box
+    0.7 x 1.0 x 1.2 m from O4 along d that hid the linkage; the mass is the same, its
+    centre moves from 0.6 m along d to the plates' centroid (~0.85 m along d, 0.25 m off)."""
     o4, b = a.p("out.O4"), a.p("out.B")
     d = (o4 - b) / np.linalg.norm(o4 - b)
-    a.bodies["bucket"].add_geom(
-        default=a.cls("output"),
-        name="bucket_shell",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        fromto=[*a.local("bucket", o4), *a.local("bucket", o4 + 1.2 * d)],
-        size=[0.35, 0.5, 0.0],
-        mass=450.0,
-    )
+    n = np.array([-d[2], 0.0, d[0]])  # d turned +90 deg in the x-z plane
+    pts = [o4 + u * d + v * n for u, v in BUCKET_PROFILE]
+    lengths = [float(np.linalg.norm(q - p)) for p, q in itertools.pairwise(pts)]
+    for k, (p, q) in enumerate(itertools.pairwise(pts)):
+        # A box's fromto makes its cross-section square; a plate needs its own sizes: local
+        # x along p->q (a rotation about y by phi takes x to (cos phi, 0, -sin phi)).
+        phi = math.atan2(-(q - p)[2], (q - p)[0])
+        a.bodies["bucket"].add_geom(
+            default=a.cls("output"),
+            name=f"bucket_plate{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=a.local("bucket", 0.5 * (p + q)),
+            quat=[math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0],
+            size=[0.5 * lengths[k], BUCKET_HALF_WIDTH, BUCKET_PLATE],
+            mass=BUCKET_MASS * lengths[k] / sum(lengths),
+        )

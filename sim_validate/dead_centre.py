@@ -223,7 +223,6 @@ def dead_centre_run(
         {"judged_samples": int(judged.sum()), "crossed": crossed},
     )
     positions = instrumented.positions(traj.sensordata)  # row k sensed at state k
-    frame_time, points = drawing.frames(instrumented, traj.time[:-1], positions)
     residual = instrumented.loop_residual(positions)
     trace = Trace(
         name=name,
@@ -236,9 +235,7 @@ def dead_centre_run(
         rates=(RateTrace(chain.input_name, slide.joint, "m/s", sdot, predicted, err),),
         residual=residual,
         excluded=np.zeros(len(t), dtype=bool),
-        frame_time=frame_time,
-        points=points,
-        links=drawing.links(instrumented),
+        **drawing.draw(instrumented, traj.time[:-1], traj.qpos[:-1]).fields(),  # type: ignore[arg-type]
     )
     return verdict, trace
 

@@ -1,48 +1,197 @@
-"""The mechanism as drawn in a recording: sensed point positions, subsampled, per link.
+"""The mechanism as drawn in a recording: the model's own frames at subsampled states.
 
-Drawn from the model itself (its sites and body origins as the simulation moved them),
-not from the analytic chain, so that a model that moves wrongly also looks wrong.
+Drawn from the model itself, not from the analytic chain, so that a model that moves
+wrongly also looks wrong. After the rollout, `mj_kinematics` is run on the states of the
+drawing frames only (at most MAX_FRAMES per scenario, ~1 ms in all), which gives what the
+engine itself draws: hinge anchors (`data.xanchor`), sites (`data.site_xpos`) and geom
+frames (`data.geom_xpos`, `geom_xmat`). Nothing is sensed per step for the drawing (a
+framepos sensor costs ~0.14 us per step), and body centres of mass never enter it.
+
+Links: one per body, a polygon through every pin it carries: its own hinge anchors, its
+sites, and the hinge anchors of the bodies hinged on it (a pin belongs to both links it
+joins); the world's pins make the ground link. Pins that coincide at the first state (the
+two sites of a loop's cut, a hinge and the site on its axis) are one pin with one label.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from sim_validate.instrument import Instrumented
-from sim_validate.trace import FloatArray
+from sim_validate.trace import FloatArray, Shape
 
 # At most this many frames of the mechanism drawing per scenario (the rest is subsampled):
-# enough for smooth playback, a few hundred kB per recording.
+# 100 frames per second of a 2 s run, smooth playback for a few hundred kB per recording.
 MAX_FRAMES = 200
+# Points closer than this at the first drawn state are one pin [m]: the builder's cuts
+# coincide to ~1e-16 m, hand-written models to their printed digits (~1e-7 m at 6
+# digits); distinct pins of the bundled models are >= 0.05 m apart.
+PIN_MERGE = 1e-5
+GREY = (128, 128, 128)
 
 
-def frames(
-    instrumented: Instrumented, time: FloatArray, positions: FloatArray
-) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """(frame times (m,), point name -> positions (m, 2) in the mechanism's x-z plane),
-    from the sensed world positions (n, points, 3) of `Instrumented.positions`."""
-    step = max(1, math.ceil(len(positions) / MAX_FRAMES))
-    rows = np.arange(0, len(positions), step)
-    plane = positions[rows][:, :, [0, 2]]
-    labels = instrumented.site_names + instrumented.body_names
-    return time[rows], {label: plane[:, i] for i, label in enumerate(labels)}
+@dataclass(frozen=True)
+class Drawing:
+    """What a Trace carries of the mechanism (the fields of the same names)."""
+
+    frame_time: FloatArray
+    points: dict[str, FloatArray]
+    links: tuple[tuple[str, ...], ...]
+    link_colours: tuple[tuple[int, int, int], ...] = ()
+    shapes: tuple[Shape, ...] = ()
+    pins: dict[str, str] = field(default_factory=dict)
+
+    def fields(self) -> dict[str, object]:
+        return {
+            "frame_time": self.frame_time,
+            "points": self.points,
+            "links": self.links,
+            "link_colours": self.link_colours,
+            "shapes": self.shapes,
+            "pins": self.pins,
+        }
 
 
-def links(instrumented: Instrumented) -> tuple[tuple[str, ...], ...]:
-    """One polyline per body: its origin (the joint, for the suite's models) then its
-    sites; the ground's sites as one polyline."""
+def _rgb(model: mujoco.MjModel, geom: int) -> tuple[int, int, int, int]:
+    rgba = model.geom_rgba[geom]
+    if model.geom_matid[geom] >= 0:
+        rgba = model.mat_rgba[model.geom_matid[geom]]
+    r, g, b, a = (round(255 * float(np.clip(v, 0.0, 1.0))) for v in rgba)
+    return r, g, b, a
+
+
+def _visible_geoms(model: mujoco.MjModel) -> list[int]:
+    """Geoms drawn by MuJoCo's default visualisation: groups 0-2, not transparent."""
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_group[g] <= 2 and _rgb(model, g)[3] > 0 and int(model.geom_type[g]) in _DRAWN
+    ]
+
+
+_SEGMENT = (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
+_DRAWN = (*_SEGMENT, int(mujoco.mjtGeom.mjGEOM_BOX))
+
+
+def _order(pts: FloatArray) -> list[int]:
+    """Indices of a link's pins (k, 2) as a polygon: by angle about their centroid, so a
+    ternary link is a triangle, never a bow tie."""
+    c = pts.mean(axis=0)
+    return sorted(range(len(pts)), key=lambda i: math.atan2(*(pts[i] - c)[::-1]))
+
+
+def draw(instrumented: Instrumented, time: FloatArray, qpos: FloatArray) -> Drawing:
+    """The drawing of the states `qpos` (n, nq) at `time` (n,) [s], subsampled to at most
+    MAX_FRAMES; empty when the model was instrumented without drawing."""
+    if not instrumented.drawing or len(qpos) == 0:
+        return Drawing(np.zeros(0), {}, ())
     model = instrumented.model
-    by_body: dict[int, list[str]] = {}
-    for name in instrumented.site_names:
-        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-        by_body.setdefault(int(model.site_bodyid[sid]), []).append(name)
-    polylines = []
-    for bid, sites in sorted(by_body.items()):
-        body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, bid)
-        line = sites if bid == 0 or body not in instrumented.body_names else [body, *sites]
-        if len(line) >= 2:
-            polylines.append(tuple(line))
-    return tuple(polylines)
+    data = mujoco.MjData(model)
+    rows = np.arange(0, len(qpos), max(1, math.ceil(len(qpos) / MAX_FRAMES)))
+    obj = mujoco.mjtObj
+    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    sites = list(range(model.nsite))
+    geoms = _visible_geoms(model)
+    m = len(rows)
+    # Whole arrays copied per frame, selected after the loop: a fancy index per frame
+    # would allocate four arrays each time (the loop is ~5 us per frame as it is).
+    xanchor = np.empty((m, model.njnt, 3))
+    site_xpos = np.empty((m, model.nsite, 3))
+    geom_xpos = np.empty((m, model.ngeom, 3))
+    geom_xmat = np.empty((m, model.ngeom, 9))
+    for f, row in enumerate(rows):
+        data.qpos[:] = qpos[row]
+        mujoco.mj_kinematics(model, data)
+        xanchor[f] = data.xanchor
+        site_xpos[f] = data.site_xpos
+        geom_xpos[f] = data.geom_xpos
+        geom_xmat[f] = data.geom_xmat
+    anchor_xy = xanchor[:, hinges][:, :, [0, 2]]
+    site_xy = site_xpos[:, sites][:, :, [0, 2]]
+    geom_pos = geom_xpos[:, geoms]
+    geom_mat = geom_xmat[:, geoms].reshape(m, len(geoms), 3, 3)
+
+    # Every point with its body (the link it is a pin of) and its position per frame.
+    points: dict[str, FloatArray] = {}
+    on_body: dict[int, list[str]] = {}
+    for k, j in enumerate(hinges):
+        name = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j) or f"joint#{j}"
+        points[name] = anchor_xy[:, k]
+        child = int(model.jnt_bodyid[j])
+        on_body.setdefault(child, []).append(name)
+        on_body.setdefault(int(model.body_parentid[child]), []).append(name)
+    for k, s in enumerate(sites):
+        name = mujoco.mj_id2name(model, obj.mjOBJ_SITE, s) or f"site#{s}"
+        points[name] = site_xy[:, k]
+        on_body.setdefault(int(model.site_bodyid[s]), []).append(name)
+
+    pins = _pins(points, {mujoco.mj_id2name(model, obj.mjOBJ_SITE, s) for s in sites})
+    links: list[tuple[str, ...]] = []
+    colours: list[tuple[int, int, int]] = []
+    for body, names in sorted(on_body.items()):
+        distinct: list[str] = []
+        for n in names:
+            if all(np.linalg.norm(points[n][0] - points[d][0]) > PIN_MERGE for d in distinct):
+                distinct.append(n)
+        if len(distinct) < 2:
+            continue
+        order = _order(np.stack([points[n][0] for n in distinct]))
+        ring = [distinct[i] for i in order]
+        links.append(tuple(ring + ring[:1]) if len(ring) > 2 else tuple(ring))
+        own = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+        colours.append(_rgb(model, own[0])[:3] if own else GREY)
+
+    shapes = []
+    for k, g in enumerate(geoms):
+        size, name = model.geom_size[g], mujoco.mj_id2name(model, obj.mjOBJ_GEOM, g)
+        name = name or f"geom#{g}"
+        if int(model.geom_type[g]) not in _SEGMENT:  # a box: a thick segment, filled
+            # Its half-axes projected on the plane: the longest is the segment, the
+            # largest extent across it the radius (exact for a box turned about y).
+            half = geom_mat[:, k][:, [0, 2], :] * size  # (m, 2, 3): plane rows, axis columns
+            lengths = np.linalg.norm(half[0], axis=0)
+            a = int(np.argmax(lengths))
+            along = half[:, :, a]  # (m, 2)
+            unit = along[0] / lengths[a]
+            across = np.abs(unit[0] * half[0][1] - unit[1] * half[0][0])  # |cross| per axis
+            across[a] = 0.0
+            radius = float(across.max())
+            centre = geom_pos[:, k][:, [0, 2]]
+            inner = along * max(0.0, 1.0 - radius / lengths[a])  # rounded ends inside the box
+            ends = np.stack([centre - inner, centre + inner], axis=1)
+            shapes.append(Shape(name, "capsule", _rgb(model, g), radius, ends))
+        else:
+            axis = geom_mat[:, k, :, 2] * size[1]
+            ends = np.stack([geom_pos[:, k] - axis, geom_pos[:, k] + axis], axis=1)
+            shapes.append(
+                Shape(name, "capsule", _rgb(model, g), float(size[0]), ends[:, :, [0, 2]])
+            )
+    return Drawing(time[rows], points, tuple(links), tuple(colours), tuple(shapes), pins)
+
+
+def _pins(points: dict[str, FloatArray], site_names: set[str | None]) -> dict[str, str]:
+    """Label -> point, one per group of points that coincide at the first frame. A group
+    is labelled by its sites' common name stem, the name up to its first "_" ("Q_crank",
+    "Q_piston" -> "Q"; the builder names a site POINT_BODY), else by its first site, else
+    by its joint."""
+    groups: list[list[str]] = []
+    for name, xy in points.items():
+        for g in groups:
+            if np.linalg.norm(points[g[0]][0] - xy[0]) <= PIN_MERGE:
+                g.append(name)
+                break
+        else:
+            groups.append([name])
+    pins: dict[str, str] = {}
+    for g in groups:
+        named = [n for n in g if n in site_names] or g
+        stems = {n.split("_", 1)[0] for n in named}
+        label = stems.pop() if len(stems) == 1 else named[0]
+        while label in pins:
+            label += "'"
+        pins[label] = named[0]
+    return pins

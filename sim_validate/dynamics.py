@@ -106,6 +106,7 @@ def judge_run(
         paired=paired,
         state_time=traj.time,
         positions=positions,
+        qpos=traj.qpos,
     )
     return ScenarioRun(scenario, traj, comparison, trace, plan, paired, model)
 
@@ -118,10 +119,11 @@ def _trace(
     paired: Paired,
     state_time: FloatArray,
     positions: FloatArray,
+    qpos: FloatArray,
 ) -> Trace:
     instrumented, chain = subject.instrumented, subject.chain
     n = len(paired.time)  # = len(positions): sample k pairs states k, k+1; k is sensed
-    frame_time, points = drawing.frames(instrumented, state_time[:n], positions)
+    drawn = drawing.draw(instrumented, state_time[:n], qpos[:n])
     empty = np.zeros(n)
     return Trace(
         name=subject.name,
@@ -134,9 +136,8 @@ def _trace(
         rates=comparison.rates if comparison else (),
         residual=instrumented.loop_residual(positions),
         excluded=comparison.excluded if comparison else np.zeros(n, dtype=bool),
-        frame_time=frame_time,
-        points=points,
-        links=drawing.links(instrumented),
+        settling=comparison.settling if comparison else None,
+        **drawn.fields(),  # type: ignore[arg-type]
     )
 
 

@@ -1,9 +1,13 @@
-"""Position sensors added to a model so that the C stepping loop records where its points are.
+"""Position sensors added to a model so that the C stepping loop records where its loop
+sites are.
 
-The loop residual and the drawing of the mechanism need site positions at every step;
+The loop residual needs the two sites of every loop-closing connect at every step;
 computing them in Python would cost an `mj_kinematics` call per step. Instead, before
-compiling, a `framepos` sensor is added for every site and every moving body's origin:
+compiling, a `framepos` sensor (on `mjOBJ_SITE`) is added for each of those sites:
 `mujoco.rollout` then returns them as sensordata. Sensors do not change the dynamics.
+The drawing of the mechanism senses nothing per step: `sim_validate.drawing` runs the
+kinematics on the few states it draws (which gives the hinge anchors and body frames, not
+the bodies' centres of mass that a framepos sensor on `mjOBJ_BODY` would measure).
 """
 
 from __future__ import annotations
@@ -22,17 +26,21 @@ _PREFIX = "sim_validate:pos:"
 
 @dataclass(frozen=True)
 class Instrumented:
-    """A compiled model with a position sensor per site and per moving body."""
+    """A compiled model with a position sensor per loop site."""
 
     model: mujoco.MjModel
-    site_names: tuple[str, ...]  # in sensor order
-    body_names: tuple[str, ...]  # moving bodies, in sensor order after the sites
+    site_names: tuple[str, ...]  # the loops' sites, in sensor order
+    body_names: tuple[str, ...]  # kept for callers of the first release: always empty
     connects: tuple[tuple[int, int], ...]  # site index pairs (into site_names) of each loop
+    drawing: bool = True  # whether the traces draw the mechanism (sim_validate.drawing)
 
     def positions(self, sensordata: FloatArray) -> FloatArray:
-        """Shape (n, nsite + nbody, 3): world positions from the sensor rows (n, nsensordata)."""
+        """Shape (n, nsite, 3): the loop sites' world positions from the sensor rows
+        (n, nsensordata)."""
+        if not self.site_names:
+            return np.zeros((len(sensordata), 0, 3))
         start = int(self.model.sensor_adr[self._first_sensor])
-        count = len(self.site_names) + len(self.body_names)
+        count = len(self.site_names)
         return sensordata[:, start : start + 3 * count].reshape(len(sensordata), count, 3)
 
     @property
@@ -54,39 +62,26 @@ def _sensor_name(i: int) -> str:
 
 
 def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
-    """Compile `spec` with position sensors added (the spec is modified: pass a copy you
-    own): on every site and moving body for a drawing of the mechanism, or with
-    `drawing=False` only on the sites the loops close (the loop residual; each framepos
-    sensor costs ~0.14 us per step, a quarter of the cylinder crank's step with all eight).
+    """Compile `spec` with a position sensor on each site a loop closes (the spec is
+    modified: pass a copy you own). `drawing`: whether the traces of this model draw the
+    mechanism (no sensor is added for it; see the module docstring).
     Raises ClosureError for a connect written in the body/anchor form."""
-    if drawing:
-        site_names = tuple(s.name for s in spec.sites if s.name)
-        body_names = tuple(b.name for b in spec.bodies if b.name != "world")
-    else:
-        loop_sites = {
-            name
-            for eq in spec.equalities
-            if eq.type == mujoco.mjtEq.mjEQ_CONNECT
-            for name in (
-                (eq.name1, eq.name2)
-                if eq.objtype == mujoco.mjtObj.mjOBJ_SITE
-                else loop_site_names(eq.name)
-            )
-        }
-        site_names = tuple(s.name for s in spec.sites if s.name in loop_sites)
-        body_names = ()
+    loop_sites = {
+        name
+        for eq in spec.equalities
+        if eq.type == mujoco.mjtEq.mjEQ_CONNECT
+        for name in (
+            (eq.name1, eq.name2)
+            if eq.objtype == mujoco.mjtObj.mjOBJ_SITE
+            else loop_site_names(eq.name)
+        )
+    }
+    site_names = tuple(s.name for s in spec.sites if s.name in loop_sites)
     for i, name in enumerate(site_names):
         spec.add_sensor(
             name=_sensor_name(i),
             type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname=name,
-        )
-    for j, name in enumerate(body_names):
-        spec.add_sensor(
-            name=_sensor_name(len(site_names) + j),
-            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
             objname=name,
         )
     model = spec.compile()
@@ -109,4 +104,4 @@ def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
             a = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj1id[k]))
             b = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj2id[k]))
         connects.append((site_names.index(a), site_names.index(b)))
-    return Instrumented(model, site_names, body_names, tuple(connects))
+    return Instrumented(model, site_names, (), tuple(connects), drawing)

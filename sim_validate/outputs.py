@@ -40,16 +40,23 @@ def _warm_up(module: str) -> None:
         import_module(module).warm_up()
 
 
-def _write_recording(path: Path, traces: Sequence[Trace], singular: Mapping[str, float]) -> str:
+def _write_recording(
+    path: Path,
+    traces: Sequence[Trace],
+    singular: Mapping[str, float],
+    report: Mapping[str, Any] | None = None,
+) -> str:
     from sim_validate.recorder import write_recording
 
-    return str(write_recording(path, traces, singular_inputs=singular).path)
+    return str(write_recording(path, traces, singular_inputs=singular, report=report).path)
 
 
-def _write_plot(path: Path, traces: Sequence[Trace]) -> str:
+def _write_plot(
+    path: Path, traces: Sequence[Trace], report: Mapping[str, Any] | None = None
+) -> str:
     from sim_validate.plotter import write_plot
 
-    return str(write_plot(path, traces))
+    return str(write_plot(path, traces, report=report))
 
 
 @dataclass(frozen=True)
@@ -121,11 +128,17 @@ class OutputWriter:
                 pool.submit(_warm_up, module)
 
     def submit(
-        self, out: Path, name: str, traces: Sequence[Trace], singular: Mapping[str, float]
+        self,
+        out: Path,
+        name: str,
+        traces: Sequence[Trace],
+        singular: Mapping[str, float],
+        report: Mapping[str, Any] | None = None,  # ModelReport.to_json(), shown in both
     ) -> Pending:
+        rrd, png = out / f"{name}.rrd", out / f"{name}.png"
         return Pending(
-            _submit(self._rrd, _write_recording, out / f"{name}.rrd", traces, dict(singular)),
-            _submit(self._png, _write_plot, out / f"{name}.png", traces),
+            _submit(self._rrd, _write_recording, rrd, traces, dict(singular), report),
+            _submit(self._png, _write_plot, png, traces, report),
         )
 
     def close(self, *, cancel: bool = False) -> None:

@@ -1,47 +1,69 @@
-"""The PNG plotter: one small image per model, for CI systems that show images.
+"""The PNG plotter: one image per model for CI systems that show images, read at a glance.
 
 The one place in the project that imports matplotlib, lazily (inside `write_plot`: a run
 that writes no plot does not pay its ~0.4 s import). Rendered with the Agg canvas through
 matplotlib's object-oriented API (`Figure` + `FigureCanvasAgg`), never `pyplot`: no
-display, no global backend switch (a library calling `matplotlib.use` would change the
-backend of the user's own session), no figure registry to leak.
+display, no global backend switch, no figure registry to leak.
 
-Layout: one column per scenario (e.g. "stroke", "dead-centre"), two rows: every output's
-simulated (thin) and predicted (wide, pale) rate [unit] over time [s], one colour per
-output; then their errors (simulated - predicted) / max |simulated| [-]. Singular
-neighbourhoods (excluded samples) are shaded red. Titled with the model name.
+Layout (>= 1400 px wide at DPI 100): a header with the headline, PASS (green) or FAIL
+(red), and one line per verdict (error against tolerance, cause, coverage; the first
+finding of a failed one); then one column per scenario ("stroke", "dead-centre") of three
+plots over time [s]: each output's simulated rate (thin, dark) over its predicted J·ẋ
+(wide, pale) [unit]; |error| = |sim - pred| / max|sim| on a log axis with the tolerance as
+a red dashed line, the settling window shaded grey and singular neighbourhoods shaded red
+(neither judged); the input x [its unit]. Legends sit above their plots, off the data.
 
 Cost: matplotlib spends ~25 ms building and ~25 ms drawing each Axes (tick objects,
-mostly), against ~1 ms for the lines themselves. Hence two Axes per scenario whatever the
+mostly), against ~1 ms for the lines themselves. Hence three Axes per scenario whatever the
 number of outputs, and a figure per number of scenarios built once per thread and reused:
-later models only swap the line data, labels and shading.
+later models only swap the line data, texts and shading.
 """
 
 from __future__ import annotations
 
+import textwrap
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mjcf.atomic import atomic_path
+from sim_validate import verdict_view
 from sim_validate.trace import BoolArray, Trace
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.text import Text
 
 __all__ = ["write_plot"]
 
-DPI = 80
-COLUMN_WIDTH = 5.0  # [in] per scenario
-ROW_HEIGHT = 1.5  # [in] per subplot row
-# One colour per output (matplotlib's tab10, red left out for the excluded shading).
-OUTPUT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#17becf")
+DPI = 100
+COLUMN_WIDTH = 8.0  # [in] per scenario; at least MIN_WIDTH in all
+MIN_WIDTH = 14.0  # [in]: 1400 px at DPI
+HEADER = 2.1  # [in]: headline + up to HEADER_LINES lines of verdicts
+HEADER_LINES = 9
+ROW_HEIGHT = 2.2  # [in] per plot row
+ROWS = 3
+FONT = 10  # [pt] ticks, labels, legends
+# One (simulated, predicted) colour pair per output; red is kept for failure/singular.
+OUTPUT_COLOURS = (  # the recorder's hues: dark simulated over pale predicted
+    ("#143c96", "#a0bef0"),
+    ("#1e6e1e", "#a0e1a0"),
+    ("#6e3296", "#d7b4eb"),
+    ("#965014", "#f5c38c"),
+    ("#17becf", "#9edae5"),
+    ("#7f7f7f", "#c7c7c7"),
+)
 MAX_OUTPUTS = len(OUTPUT_COLOURS)
+PASS_GREEN = "#1a7f37"
+FAIL_RED = "#cf222e"
 EXCLUDED = "#d62728"
+SETTLING = "#808080"
+INPUT = "#2ca02c"
+FINDING_CHARS = 150  # a failed verdict's first finding, cut to this many characters
 
 _cache = threading.local()  # n_cols -> _Canvas, per thread: figures are not shared
 
@@ -53,79 +75,197 @@ def _runs(mask: BoolArray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+def _header(report: Mapping[str, Any] | None, traces: Sequence[Trace]) -> list[tuple[str, str]]:
+    """(text, colour) per header line after the headline."""
+    scenarios = [t.scenario for t in traces]
+    lines: list[tuple[str, str]] = []
+    for scenario, verdicts in verdict_view.per_scenario(report, scenarios).items():
+        for v in verdicts:
+            extra = f"   cause: {v.cause}" if v.cause else ""
+            if v.coverage:
+                extra += f"   coverage: {v.coverage_text()}"
+            colour = PASS_GREEN if v.passed else FAIL_RED
+            lines.append((f"{v.word}  {v.name:<12} [{scenario}]  {v.figures()}{extra}", colour))
+            if not v.passed and v.findings:
+                cut = textwrap.shorten(v.findings[0], FINDING_CHARS, placeholder=" ...")
+                lines.append((f"      {cut}", "#333333"))
+    if report is None:
+        lines.append(("no verdicts were given to the plotter", "#333333"))
+    return lines[:HEADER_LINES]
+
+
 class _Canvas:
-    """A figure of 2 x n_cols axes with MAX_OUTPUTS line slots each, ready for new data."""
+    """A figure of ROWS x n_cols axes with MAX_OUTPUTS line slots each, ready for new data."""
 
     def __init__(self, n_cols: int) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        from matplotlib.ticker import MaxNLocator, NullLocator
+        from matplotlib.patches import Patch
+        from matplotlib.ticker import LogLocator, MaxNLocator, NullLocator
 
-        self.fig: Figure = Figure(figsize=(COLUMN_WIDTH * n_cols, 2 * ROW_HEIGHT + 0.9), dpi=DPI)
+        width = max(MIN_WIDTH, COLUMN_WIDTH * n_cols)
+        height = HEADER + ROWS * ROW_HEIGHT + 0.6
+        self.fig: Figure = Figure(figsize=(width, height), dpi=DPI)
         FigureCanvasAgg(self.fig)
-        self.axes: Any = self.fig.subplots(2, n_cols, squeeze=False)
+        self.axes: Any = self.fig.subplots(ROWS, n_cols, squeeze=False)
         # Fixed margins instead of tight_layout / constrained layout: those measure every
         # text box, which costs more than the drawing itself.
-        h = self.fig.get_figheight()
         self.fig.subplots_adjust(
-            left=0.12, right=0.98, top=1 - 0.5 / h, bottom=0.4 / h, hspace=0.3, wspace=0.25
+            left=0.9 / width,
+            right=1 - 0.25 / width,
+            top=1 - (HEADER + 0.3) / height,
+            bottom=0.55 / height,
+            hspace=0.55,
+            wspace=0.18,
         )
-        self.title = self.fig.suptitle("", fontsize=11)
+        top = 1 - 0.15 / height
+        self.title: Text = self.fig.text(0.9 / width, top, "", fontsize=20, weight="bold", va="top")
+        step = 0.19 / height
+        self.header: list[Text] = [
+            self.fig.text(
+                0.9 / width,
+                top - 0.45 / height - i * step,
+                "",
+                fontsize=FONT,
+                family="monospace",
+                va="top",
+            )
+            for i in range(HEADER_LINES)
+        ]
         self.lines: dict[tuple[int, int], list[Line2D]] = {}
+        self.tolerance: list[Line2D] = []
+        self.settling_err: list[Line2D] = []
         self.spans: list[Any] = []
+        self.keys = {
+            "settling (not judged)": Patch(color=SETTLING, alpha=0.3, lw=0),
+            "singular (not judged)": Patch(color=EXCLUDED, alpha=0.15, lw=0),
+        }
         for (row, col), ax in np.ndenumerate(self.axes):
             slots = []
-            for k in range(MAX_OUTPUTS):
-                colour = OUTPUT_COLOURS[k]
-                if row == 0:
-                    slots.append(ax.plot([], [], color=colour, lw=3.0, alpha=0.35)[0])
-                slots.append(ax.plot([], [], color=colour, lw=1.0)[0])
+            if row == 0:
+                for sim, pred in OUTPUT_COLOURS:
+                    slots.append(ax.plot([], [], color=pred, lw=5.0, alpha=0.8)[0])
+                    slots.append(ax.plot([], [], color=sim, lw=1.2)[0])
+            elif row == 1:
+                ax.set_yscale("log")
+                ax.yaxis.set_major_locator(LogLocator(numticks=6))
+                for sim, _pred in OUTPUT_COLOURS:
+                    slots.append(ax.plot([], [], color=sim, lw=1.0)[0])
+                self.tolerance.append(ax.axhline(1.0, color=FAIL_RED, lw=1.5, ls="--"))
+                # The start-up samples of every output, grey: drawn, not judged.
+                self.settling_err.append(ax.plot([], [], color=SETTLING, lw=1.0)[0])
+            else:
+                slots.append(ax.plot([], [], color=INPUT, lw=1.5)[0])
             self.lines[row, col] = slots
-            # Few ticks, x ticks on the bottom row only: each tick costs three Line2D and
-            # a Text, the bulk of the drawing.
-            ax.xaxis.set_major_locator(MaxNLocator(nbins=5) if row == 1 else NullLocator())
-            ax.yaxis.set_major_locator(MaxNLocator(nbins=4))
-            ax.tick_params(labelsize=7)
-        for ax in self.axes[1]:
-            ax.set_xlabel("time [s]", fontsize=8)
+            # Few ticks: each tick costs three Line2D and a Text, the bulk of the drawing.
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=8) if row == ROWS - 1 else NullLocator())
+            if row != 1:
+                ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
+            ax.tick_params(labelsize=FONT)
+            ax.grid(True, lw=0.4, alpha=0.5)
+        for ax in self.axes[ROWS - 1]:
+            ax.set_xlabel("time [s]", fontsize=FONT)
 
-    def draw(self, traces: Sequence[Trace]) -> Figure:
+    def draw(self, traces: Sequence[Trace], report: Mapping[str, Any] | None) -> Figure:
         for span in self.spans:
             span.remove()
         self.spans = []
-        self.title.set_text(traces[0].name)
+        name = traces[0].name
+        passed = bool(report and report.get("passed"))
+        self.title.set_text(verdict_view.headline(report, name))
+        self.title.set_color(PASS_GREEN if passed else FAIL_RED if report else "#333333")
+        lines = _header(report, traces)
+        for i, text in enumerate(self.header):
+            content, colour = lines[i] if i < len(lines) else ("", "k")
+            text.set_text(content)
+            text.set_color(colour)
+        per = verdict_view.per_scenario(report, [t.scenario for t in traces])
         for col, t in enumerate(traces):
-            runs = _runs(t.excluded)
-            t0, t1 = (float(t.time[0]), float(t.time[-1])) if t.time.size else (0.0, 1.0)
-            rates, errors = self.lines[0, col], self.lines[1, col]
-            for k in range(MAX_OUTPUTS):
-                r = t.rates[k] if k < len(t.rates) else None
-                pred, sim, err = rates[2 * k], rates[2 * k + 1], errors[k]
-                if r is None:
-                    for line in (pred, sim, err):
-                        line.set_data([], [])
-                        line.set_label("_")
-                    continue
-                pred.set_data(t.time, r.predicted)
-                pred.set_label(f"{r.coordinate} predicted J·xdot")
-                sim.set_data(t.time, r.simulated)
-                sim.set_label(f"{r.coordinate} simulated")
-                err.set_data(t.time, r.error)
-            units = sorted({r.unit for r in t.rates})
-            self.axes[0, col].set_ylabel(f"rate [{', '.join(units)}]", fontsize=8)
-            self.axes[1, col].set_ylabel("error [-]", fontsize=8)
-            self.axes[0, col].legend(fontsize=6, loc="upper right", frameon=False)
-            for ax in self.axes[:, col]:
-                for a, b in runs:
-                    span = ax.axvspan(t.time[a], t.time[b], color=EXCLUDED, alpha=0.15, lw=0)
-                    self.spans.append(span)
-                ax.relim()
-                ax.autoscale_view(scalex=False)
-                ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
-            title = t.scenario + (" (red: excluded, singular)" if runs else "")
-            # A fixed y skips the title placement pass (a tight bbox of every axis).
-            self.axes[0, col].set_title(title, fontsize=9, y=1.0, pad=3)
+            self._column(col, t, verdict_view.rate_tolerance(t.scenario, per[t.scenario]))
         return self.fig
+
+    def _column(self, col: int, t: Trace, tolerance: float | None) -> None:
+        t0, t1 = (float(t.time[0]), float(t.time[-1])) if t.time.size else (0.0, 1.0)
+        rates, errors = self.lines[0, col], self.lines[1, col]
+        for k in range(MAX_OUTPUTS):
+            r = t.rates[k] if k < len(t.rates) else None
+            pred, sim, err = rates[2 * k], rates[2 * k + 1], errors[k]
+            if r is None:
+                for line in (pred, sim, err):
+                    line.set_data([], [])
+                    line.set_label("_")
+                continue
+            pred.set_data(t.time, r.predicted)
+            pred.set_label(f"{r.coordinate} predicted J·ẋ")
+            sim.set_data(t.time, r.simulated)
+            sim.set_label(f"{r.coordinate} simulated")
+            shown = np.where(t.excluded | (r.error == 0), np.nan, np.abs(r.error))
+            settling = t.settling if t.settling is not None else np.zeros(len(t.time), bool)
+            err.set_data(t.time, np.where(settling, np.nan, shown))
+            err.set_label(f"{r.coordinate} |error|")
+        # One grey line for the settling samples of all outputs, NaN-separated.
+        if t.settling is not None and t.settling.any() and t.rates:
+            gap = np.array([np.nan])
+            xs = [np.concatenate([t.time[t.settling], gap]) for _ in t.rates]
+            ys = [np.concatenate([np.abs(r.error[t.settling]), gap]) for r in t.rates]
+            self.settling_err[col].set_data(np.concatenate(xs), np.concatenate(ys))
+        else:
+            self.settling_err[col].set_data([], [])
+        tol = self.tolerance[col]
+        if tolerance is not None:
+            tol.set_ydata([tolerance, tolerance])
+            tol.set_label(f"tolerance {tolerance:g}")
+            tol.set_visible(True)
+        else:
+            tol.set_visible(False)
+            tol.set_label("_")
+        self.lines[2, col][0].set_data(t.time, t.x)
+        self.lines[2, col][0].set_label(f"input {t.input_name}")
+
+        units = ", ".join(sorted({r.unit for r in t.rates}))
+        ax_rate, ax_err, ax_x = self.axes[:, col]
+        ax_rate.set_ylabel(f"rate [{units}]", fontsize=FONT)
+        ax_err.set_ylabel("|error| [-]", fontsize=FONT)
+        ax_x.set_ylabel(f"{t.input_name} [{t.input_unit}]", fontsize=FONT)
+        ax_rate.set_title(f"{t.scenario}", fontsize=FONT + 2, loc="left", pad=22, weight="bold")
+        settle = _runs(t.settling) if t.settling is not None else []
+        for ax in (ax_rate, ax_err, ax_x):
+            for a, b in _runs(t.excluded):
+                self.spans.append(
+                    ax.axvspan(t.time[a], t.time[b], color=EXCLUDED, alpha=0.15, lw=0)
+                )
+            for a, b in settle:
+                self.spans.append(ax.axvspan(t.time[a], t.time[b], color=SETTLING, alpha=0.3, lw=0))
+            ax.relim()
+            ax.autoscale_view(scalex=False)
+            ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
+        if tolerance is not None:
+            lo, hi = ax_err.get_ylim()
+            ax_err.set_ylim(min(lo, tolerance / 10), max(hi, tolerance * 10))
+        # Legends above each plot (off the data); span labels only where spans exist.
+        shaded = [
+            ("settling (not judged)", bool(settle)),
+            ("singular (not judged)", t.excluded.any()),
+        ]
+        for ax in (ax_rate, ax_err, ax_x):
+            h, labels = ax.get_legend_handles_labels()
+            if ax is ax_err:
+                for key, present in shaded:
+                    if present:
+                        h.append(self.keys[key])
+                        labels.append(key)
+            ax.legend(
+                h,
+                labels,
+                fontsize=FONT - 1,
+                loc="lower left",
+                bbox_to_anchor=(0.0, 1.0),
+                ncol=min(len(labels), 4),
+                frameon=False,
+                borderaxespad=0.1,
+                handlelength=1.5,
+                columnspacing=1.2,
+            )
 
 
 def warm_up() -> None:
@@ -134,9 +274,13 @@ def warm_up() -> None:
     _cache.__dict__.setdefault("canvases", {}).setdefault(1, _Canvas(1))
 
 
-def write_plot(path: str | Path, traces: Sequence[Trace]) -> Path:
+def write_plot(
+    path: str | Path, traces: Sequence[Trace], *, report: Mapping[str, Any] | None = None
+) -> Path:
     """Write the traces of ONE model (one column per scenario) to the PNG `path`,
-    atomically; returns the path. Raises OutputError if its directory cannot be written."""
+    atomically; returns the path. `report`: the model's report as JSON
+    (`ModelReport.to_json()`), shown in the header and setting the tolerance lines.
+    Raises OutputError if its directory cannot be written."""
     if not traces:
         raise ValueError("write_plot needs at least one trace")
     names = {t.name for t in traces}
@@ -149,7 +293,7 @@ def write_plot(path: str | Path, traces: Sequence[Trace]) -> Path:
     canvases: dict[int, _Canvas] = _cache.__dict__.setdefault("canvases", {})
     if len(traces) not in canvases:
         canvases[len(traces)] = _Canvas(len(traces))
-    fig = canvases[len(traces)].draw(traces)
+    fig = canvases[len(traces)].draw(traces, report)
     with atomic_path(path) as tmp:
         # zlib level 1: ~3x faster to encode than the default 6, files ~1.5x larger.
         fig.savefig(tmp, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})

@@ -7,60 +7,74 @@ writes no recording does not pay rerun's ~0.5 s import). Each model gets its own
 Entity paths, under one prefix per scenario (`/{scenario}`, e.g. `/stroke`, `/dead-centre`;
 `{out}` is an output coordinate, e.g. `theta2`):
 
-    /{scenario}/input/x               input coordinate x [input_unit]
-    /{scenario}/input/xdot            simulated input rate [input_unit/s]
-    /{scenario}/input/excluded        1 inside a singular neighbourhood (not judged), else 0
-    /{scenario}/input/singular/{i}    constant line at a singular input value (if given and
-                                      the scenario's input is the main scenario's)
-    /{scenario}/rate/{out}            two series per row: simulated, predicted [unit]
-    /{scenario}/error/{out}           (simulated - predicted) / max |simulated| [-]
-    /{scenario}/error/{out}/excluded  the same error, points at excluded samples only
-    /{scenario}/residual              largest loop-closure residual [m]
-    /{scenario}/mechanism/links       one 2-D line strip per link per frame
-    /{scenario}/mechanism/points      the named points per frame, labelled
+    /{scenario}/verdicts               the verdicts of this scenario (markdown): PASS or
+                                       FAIL, error, tolerance, cause, coverage, findings
+    /{scenario}/rate/{out}             two series: predicted J·ẋ (wide, pale, drawn first)
+                                       and simulated (thin, dark, drawn over it) [unit]
+    /{scenario}/error/{out}            log10 |simulated - predicted| / max|simulated| [-];
+                                       gaps (NaN) at samples in a singular neighbourhood
+    /{scenario}/error/tolerance        log10 of the tolerance judging that error (a line)
+    /{scenario}/error/settling         a thick grey bar on the tolerance line over the
+                                       start-up samples (drawn, not judged)
+    /{scenario}/error/singular         a thick red bar on it over the singular samples
+    /{scenario}/input/x                input coordinate x [input_unit]
+    /{scenario}/input/singular/{i}     constant line at a singular input value (if given and
+                                       the scenario's input is the main scenario's)
+    /{scenario}/input/xdot             simulated input rate [input_unit/s]
+    /{scenario}/residual               log10 of the largest loop-closure residual [log10 m]
+    /{scenario}/mechanism/geoms        the model's geoms in their colours and radii [m]
+    /{scenario}/mechanism/links        one line strip per link through its pins (hinge
+                                       anchors, sites), per frame; red in a singular
+                                       neighbourhood
+    /{scenario}/mechanism/pins         the pins per frame, each labelled once
 
-All on the duration timeline "time" [s]. Singular neighbourhoods are marked three ways: the
-0/1 `excluded` series beside the input, red crosses on each error curve where the sample
-was not judged, and the mechanism drawn red in the frames that fall inside one.
+All on the duration timeline "time" [s]. The plane's y axis points up; rerun's 2-D views
+point y down, so y is negated when drawn (a reader of the file negates it back).
 
-The plane's y axis points up; rerun's 2-D views point y down, so y is negated when drawn.
-
-Default blueprint: one tab per scenario (the first active), each a row of the mechanism
-view (left, 2/5 of the width) beside a column of plots: one per output with simulated and
-predicted rate together, then the errors of all outputs, the loop residual, and the input.
+Default blueprint (`sim_validate.recorder_layout`): per scenario a tab of four views (the
+mechanism over the verdicts on the left; the rates over the log error on the right) and a
+tab of three (input, its rate, the loop residual); the side panels collapsed.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mjcf.atomic import atomic_path
+from sim_validate import verdict_view
+from sim_validate.recorder_layout import TIMELINE, blueprint
 from sim_validate.trace import FloatArray, Trace
-
-if TYPE_CHECKING:
-    import rerun.blueprint as rrb
 
 __all__ = ["RecordingInfo", "write_recording"]
 
-TIMELINE = "time"
-
-# Colours (RGB). Predicted is drawn wide and light under a thin dark simulated line, so
-# where they agree both stay visible.
-SIMULATED = (31, 119, 180)
-PREDICTED = (255, 160, 60)
-EXCLUDED = (214, 39, 40)
+# Colours (RGB). Each output has one hue: its predicted rate is drawn first, wide and
+# pale, its simulated rate over it, thin and dark, so where they agree both stay visible.
+OUTPUT_PAIRS = (  # (simulated, predicted); named in recorder_layout.OUTPUT_COLOUR_NAMES
+    ((20, 60, 150), (160, 190, 240)),
+    ((30, 110, 30), (160, 225, 160)),
+    ((110, 50, 150), (215, 180, 235)),
+    ((150, 80, 20), (245, 195, 140)),
+)
+SINGULAR_RED = (214, 39, 40)
+SETTLING_GREY = (150, 150, 150)
+TOLERANCE = (214, 39, 40)
 RESIDUAL = (148, 103, 189)
 INPUT_X = (44, 160, 44)
-INPUT_XDOT = (23, 190, 207)
+INPUT_XDOT = (23, 150, 170)
 SINGULAR = (127, 127, 127)
-PALETTE = ((31, 119, 180), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75))
-LINK_RADIUS_UI = 2.0  # [ui points]: independent of the mechanism's size in metres
-POINT_RADIUS_UI = 4.0
+PIN = (30, 30, 30)
+LINK_RADIUS_UI = 1.5  # [ui points]: the skeleton over the geoms, whatever the scale
+PIN_RADIUS_UI = 4.0
+OUTLINE_RADIUS_UI = 1.5
+# log10 floor for an error or residual of exactly zero (below double round-off).
+LOG_FLOOR = -17.0
 
 
 class RecordingInfo(NamedTuple):
@@ -93,6 +107,8 @@ def _check(traces: Sequence[Trace]) -> None:
             shape = getattr(t, field).shape
             if shape != (n,):
                 raise ValueError(f"{t.scenario}: {field} has shape {shape}, time has ({n},)")
+        if t.settling is not None and t.settling.shape != (n,):
+            raise ValueError(f"{t.scenario}: settling has shape {t.settling.shape}")
         for r in t.rates:
             for field in ("simulated", "predicted", "error"):
                 shape = getattr(r, field).shape
@@ -111,39 +127,6 @@ def _check(traces: Sequence[Trace]) -> None:
                     raise ValueError(f"{t.scenario}: points['{p}'] has shape {t.points[p].shape}")
 
 
-def _blueprint(traces: Sequence[Trace]) -> rrb.Blueprint:
-    import rerun.blueprint as rrb
-
-    tabs = []
-    for t in traces:
-        s = f"/{_part(t.scenario)}"
-        plots: list[Any] = [
-            rrb.TimeSeriesView(
-                origin=f"{s}/rate/{_part(r.coordinate)}",
-                name=f"{r.coordinate}: simulated vs predicted [{r.unit}]",
-            )
-            for r in t.rates
-        ]
-        plots += [
-            rrb.TimeSeriesView(origin=f"{s}/error", name="error (sim - pred) / max|sim| [-]"),
-            rrb.TimeSeriesView(origin=f"{s}/residual", name="loop residual [m]"),
-            rrb.TimeSeriesView(
-                origin=f"{s}/input", name=f"input {t.input_name} [{t.input_unit}], rate, excluded"
-            ),
-        ]
-        tabs.append(
-            rrb.Horizontal(
-                rrb.Spatial2DView(origin=f"{s}/mechanism", name=f"{t.name}: {t.scenario}"),
-                rrb.Vertical(*plots),
-                column_shares=[2, 3],
-                name=t.scenario,
-            )
-        )
-    return rrb.Blueprint(
-        rrb.Tabs(*tabs, active_tab=0), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False
-    )
-
-
 def _frame_excluded(t: Trace) -> np.ndarray:
     """Whether each drawing frame falls in an excluded sample (the first sample at or
     after the frame time). Shape (m,)."""
@@ -154,8 +137,17 @@ def _frame_excluded(t: Trace) -> np.ndarray:
     return np.asarray(t.excluded[idx], dtype=bool)
 
 
+def _log10(v: FloatArray) -> FloatArray:
+    with np.errstate(divide="ignore"):
+        return np.maximum(np.log10(np.abs(v)), LOG_FLOOR)
+
+
 def _send_scenario(
-    rec: Any, t: Trace, singular_inputs: Mapping[str, float]
+    rec: Any,
+    t: Trace,
+    singular_inputs: Mapping[str, float],
+    verdicts: str,
+    tolerance: float | None,
 ) -> int:  # rec: rr.RecordingStream
     import rerun as rr
 
@@ -175,19 +167,15 @@ def _send_scenario(
     def style(entity: str, names: list[str], colors: list[tuple[int, int, int]], **kw: Any) -> None:
         rec.log(entity, rr.SeriesLines(names=names, colors=colors, **kw), static=True)
 
-    # The input, its rate, and the excluded flag.
+    rec.log(
+        f"{s}/verdicts", rr.TextDocument(verdicts, media_type=rr.MediaType.MARKDOWN), static=True
+    )
+
     u = t.input_unit
     style(f"{s}/input/x", [f"{t.input_name} [{u}]"], [INPUT_X])
     scalars(f"{s}/input/x", t.x)
     style(f"{s}/input/xdot", [f"d{t.input_name}/dt [{u}/s]"], [INPUT_XDOT])
     scalars(f"{s}/input/xdot", t.xdot)
-    style(
-        f"{s}/input/excluded",
-        ["excluded (singular neighbourhood)"],
-        [EXCLUDED],
-        interpolation_mode="StepAfter",
-    )
-    scalars(f"{s}/input/excluded", t.excluded.astype(np.float64))
     if n:
         for i, (label, x_sing) in enumerate(singular_inputs.items()):
             e = f"{s}/input/singular/{i}"
@@ -199,82 +187,123 @@ def _send_scenario(
             )
             values += 2
 
-    # Each output: simulated and predicted in one entity, then its error.
-    excl_idx = np.flatnonzero(t.excluded)
+    # Each output: predicted then simulated (drawn in that order), then log10 |error|.
     for k, r in enumerate(t.rates):
         c = _part(r.coordinate)
+        sim_c, pred_c = OUTPUT_PAIRS[k % len(OUTPUT_PAIRS)]
         style(
             f"{s}/rate/{c}",
-            [f"{r.coordinate} simulated [{r.unit}]", f"{r.coordinate} predicted J·ẋ [{r.unit}]"],
-            [SIMULATED, PREDICTED],
-            widths=[1.5, 4.0],
+            [f"{r.coordinate} predicted J·ẋ [{r.unit}]", f"{r.coordinate} simulated [{r.unit}]"],
+            [pred_c, sim_c],
+            widths=[5.0, 1.5],
         )
-        scalars(f"{s}/rate/{c}", np.column_stack([r.simulated, r.predicted]), width=2)
-        style(f"{s}/error/{c}", [f"{r.coordinate} error"], [PALETTE[k % len(PALETTE)]])
-        scalars(f"{s}/error/{c}", r.error)
-        if excl_idx.size:
-            e = f"{s}/error/{c}/excluded"
-            rec.log(
-                e,
-                rr.SeriesPoints(
-                    names=[f"{r.coordinate} excluded (not judged)"],
-                    colors=[EXCLUDED],
-                    markers=["cross"],
-                    marker_sizes=[3.0],
-                ),
-                static=True,
-            )
-            rec.send_columns(
-                e,
-                indexes=[rr.TimeColumn(TIMELINE, duration=t.time[excl_idx])],
-                columns=rr.Scalars.columns(scalars=r.error[excl_idx]),
-            )
-            values += excl_idx.size
+        scalars(f"{s}/rate/{c}", np.column_stack([r.predicted, r.simulated]), width=2)
+        log_err = np.where(t.excluded, np.nan, _log10(r.error))
+        style(f"{s}/error/{c}", [f"{r.coordinate} log10 |error|"], [sim_c], widths=[1.5])
+        scalars(f"{s}/error/{c}", log_err)
+    if n and tolerance is not None and tolerance > 0:
+        level = math.log10(tolerance)
+        e = f"{s}/error/tolerance"
+        style(e, [f"tolerance {tolerance:g}"], [TOLERANCE], widths=[2.0])
+        rec.send_columns(
+            e,
+            indexes=[rr.TimeColumn(TIMELINE, duration=t.time[[0, -1]])],
+            columns=rr.Scalars.columns(scalars=[level, level]),
+        )
+        values += 2
+        bars = [("singular", t.excluded, SINGULAR_RED)]
+        if t.settling is not None:
+            bars.insert(0, ("settling", t.settling, SETTLING_GREY))
+        for label, mask, colour in bars:
+            if mask.any():
+                style(f"{s}/error/{label}", [f"{label} (not judged)"], [colour], widths=[8.0])
+                scalars(f"{s}/error/{label}", np.where(mask, level, np.nan))
 
-    style(f"{s}/residual", ["loop residual [m]"], [RESIDUAL])
-    scalars(f"{s}/residual", t.residual)
+    style(f"{s}/residual", ["log10 loop residual [log10 m]"], [RESIDUAL])
+    scalars(f"{s}/residual", _log10(t.residual))
+    return values + _send_mechanism(rec, t)
 
-    # The mechanism: y negated so that the plane's up is up on screen.
+
+def _send_mechanism(rec: Any, t: Trace) -> int:
+    """The geoms, the links and the pins, per drawing frame (y negated)."""
+    import rerun as rr
+
+    s = f"/{_part(t.scenario)}"
     m = t.frame_time.shape[0]
-    if m and t.links:
-        flip = np.array([1.0, -1.0])
-        drawn = {p: np.asarray(xy, dtype=np.float64) * flip for p, xy in t.points.items()}
-        frames = [rr.TimeColumn(TIMELINE, duration=t.frame_time)]
-        # One (m*nl, kmax, 2) array, frame-major: rerun converts a 3-D array without a
-        # Python loop per strip (~50x faster than a list of arrays). Links with fewer
-        # points repeat their last one, a zero-length segment that draws nothing.
+    if not m or not (t.links or t.shapes):
+        return 0
+    flip = np.array([1.0, -1.0])
+    frames = [rr.TimeColumn(TIMELINE, duration=t.frame_time)]
+    values = 0
+
+    def strips_of(polylines: list[FloatArray]) -> NDArray[np.float32]:
+        """Per-frame polylines (m, k_i, 2) -> one (m * count, kmax, 2) array, frame-major:
+        rerun converts a 3-D array without a Python loop per strip (~50x faster than a list
+        of arrays). Shorter polylines repeat their last point (a zero-length segment)."""
+        kmax = max(p.shape[1] for p in polylines)
+        padded = [
+            np.concatenate([p, np.repeat(p[:, -1:], kmax - p.shape[1], axis=1)], axis=1)
+            for p in polylines
+        ]
+        drawn = np.stack(padded, axis=1).reshape(m * len(polylines), kmax, 2) * flip
+        return np.asarray(drawn, dtype=np.float32)  # what rerun stores
+
+    if t.shapes:
+        strips = strips_of([sh.outline for sh in t.shapes])
+        ns = len(t.shapes)
+        # Capsules at their radius in metres (positive radii are scene units), outlines thin.
+        radii = [sh.radius if sh.kind == "capsule" else -OUTLINE_RADIUS_UI for sh in t.shapes]
+        colors = np.array([sh.colour for sh in t.shapes], dtype=np.uint8)
+        e = f"{s}/mechanism/geoms"
+        rec.log(
+            e, rr.LineStrips2D.from_fields(radii=radii, colors=colors, draw_order=10.0), static=True
+        )
+        rec.send_columns(
+            e,
+            indexes=frames,
+            columns=rr.LineStrips2D.columns(strips=strips).partition(np.full(m, ns)),
+        )
+        values += strips.size
+
+    if t.links:
+        strips = strips_of([np.stack([t.points[p] for p in link], axis=1) for link in t.links])
         nl = len(t.links)
-        kmax = max(len(link) for link in t.links)
-        padded = [tuple(link) + (link[-1],) * (kmax - len(link)) for link in t.links]
-        strips = np.stack(
-            [np.stack([drawn[p] for p in link], axis=1) for link in padded], axis=1
-        ).reshape(m * nl, kmax, 2)
-        base = np.array([PALETTE[j % len(PALETTE)] for j in range(nl)], dtype=np.uint8)
-        colors = np.tile(base, (m, 1))
-        colors[np.repeat(_frame_excluded(t), nl)] = EXCLUDED
+        base = [tuple(int(0.55 * c) for c in col) for col in t.link_colours] or [PIN] * nl
+        base += [PIN] * (nl - len(base))
+        colors = np.tile(np.array(base, dtype=np.uint8), (m, 1))
+        colors[np.repeat(_frame_excluded(t), nl)] = SINGULAR_RED
         e = f"{s}/mechanism/links"
-        rec.log(e, rr.LineStrips2D.from_fields(radii=[-LINK_RADIUS_UI]), static=True)
+        rec.log(
+            e, rr.LineStrips2D.from_fields(radii=[-LINK_RADIUS_UI], draw_order=20.0), static=True
+        )
         rec.send_columns(
             e,
             indexes=frames,
             columns=rr.LineStrips2D.columns(strips=strips, colors=colors).partition(np.full(m, nl)),
         )
-        names = list(dict.fromkeys(p for link in t.links for p in link))
-        e = f"{s}/mechanism/points"
+        values += strips.size
+
+    pins = dict(t.pins) or {p: p for link in t.links for p in link}
+    if pins:
+        e = f"{s}/mechanism/pins"
         rec.log(
             e,
             rr.Points2D.from_fields(
-                labels=names, show_labels=True, radii=[-POINT_RADIUS_UI], colors=[(40, 40, 40)]
+                labels=list(pins),
+                show_labels=True,
+                radii=[-PIN_RADIUS_UI],
+                colors=[PIN],
+                draw_order=30.0,
             ),
             static=True,
         )
-        positions = np.stack([drawn[p] for p in names], axis=1).reshape(-1, 2)  # frame-major
+        positions = np.stack([t.points[p] for p in pins.values()], axis=1).reshape(-1, 2) * flip
         rec.send_columns(
             e,
             indexes=frames,
-            columns=rr.Points2D.columns(positions=positions).partition(np.full(m, len(names))),
+            columns=rr.Points2D.columns(positions=positions).partition(np.full(m, len(pins))),
         )
-        values += strips.size + positions.size
+        values += positions.size
     return values
 
 
@@ -289,6 +318,7 @@ def write_recording(
     traces: Sequence[Trace],
     *,
     singular_inputs: Mapping[str, float] | None = None,
+    report: Mapping[str, Any] | None = None,
 ) -> RecordingInfo:
     """Write the traces of ONE model (its scenarios, e.g. "stroke" then "dead-centre") to
     the .rrd file `path`, atomically, with a default blueprint; see the module docstring
@@ -299,6 +329,9 @@ def write_recording(
     constant lines in the input plot of every scenario with that same input coordinate (a
     scenario driven through another coordinate, e.g. a dead-centre run in theta2 of a
     model driven in s, gets none: the values would mean nothing on its axis).
+    `report`: the model's report as JSON (`ModelReport.to_json()`): its verdicts are shown
+    per scenario (`sim_validate.verdict_view`) and set the tolerance line of each error
+    plot; without it the panel says no verdicts were given.
     Raises OutputError if the directory of `path` cannot be written.
     """
     import rerun as rr
@@ -306,22 +339,30 @@ def write_recording(
     _check(traces)
     singular = dict(singular_inputs or {})
     model = traces[0].name
+    scenarios = [t.scenario for t in traces]
+    lines = verdict_view.per_scenario(report, scenarios)
     # Application ids must be entry names (letters, digits, '-', '_'); the viewer keeps
     # one default blueprint per application id, so each model gets its own.
     app_id = "sim-validate-" + "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in model)
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(app_id, make_default=False, make_thread_default=False)
         try:
-            rec.save(tmp, default_blueprint=_blueprint(traces))
+            rec.save(tmp, default_blueprint=blueprint(traces))
             rec.send_recording_name(model)
             start = time.perf_counter()
             main_input = traces[0].input_name
-            values = sum(
-                _send_scenario(rec, t, singular if t.input_name == main_input else {})
-                for t in traces
-            )
+            values = 0
+            for t in traces:
+                values += _send_scenario(
+                    rec,
+                    t,
+                    singular if t.input_name == main_input else {},
+                    verdict_view.markdown(report, model, t.scenario, lines[t.scenario]),
+                    verdict_view.rate_tolerance(t.scenario, lines[t.scenario]),
+                )
             seconds = time.perf_counter() - start
-            rec.flush()
         finally:
-            rec.disconnect()  # closes the file sink (footer written) before rename or unlink
+            # Flushes and closes the file sink (footer written) before rename or unlink; an
+            # explicit flush() first wrote the same rows (`rerun rrd stats`) and cost more.
+            rec.disconnect()
     return RecordingInfo(Path(path), values, seconds)

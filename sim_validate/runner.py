@@ -91,7 +91,10 @@ def run_models(
         progress = _Progress(out, scenario)
         for f, subject in subjects:
             report = _validate(subject, scenario, f)
-            progress.add(report, writer.submit(out, report.name, report.traces, report.singular))
+            pending = writer.submit(
+                out, report.name, report.traces, report.singular, report.to_json()
+            )
+            progress.add(report, pending)
         return progress.wait()
     except BaseException:
         if writer is not None:

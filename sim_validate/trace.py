@@ -6,7 +6,7 @@ the PNG plotter. Pure data: numpy arrays, names and units, nothing of MuJoCo.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,18 @@ class RateTrace:
 
 
 @dataclass(frozen=True)
+class Shape:
+    """One geom of the model as drawn in the plane, over the drawing frames."""
+
+    name: str  # the geom's name (or "BODY#k" when it has none)
+    kind: str  # "capsule" (a thick segment: outline = its two ends) or "outline" (a
+    #            closed polygon: a box's edges in the plane, the first corner repeated)
+    colour: tuple[int, int, int, int]  # RGBA 0-255, the geom's own rgba
+    radius: float  # [m]: a capsule's radius; 0 for an outline
+    outline: FloatArray  # shape (m, k, 2) [m]: the points per drawing frame
+
+
+@dataclass(frozen=True)
 class Trace:
     """A scenario's paired samples (sample k pairs a velocity with the configuration it is
     tangent to; see `sim_validate.compare`) and a subsampled drawing of the mechanism."""
@@ -45,6 +57,11 @@ class Trace:
     frame_time: FloatArray  # shape (m,) [s]: times of the mechanism drawing, m <= n
     points: dict[str, FloatArray]  # point name -> shape (m, 2) [m], positions in the plane
     links: tuple[tuple[str, ...], ...]  # polylines through point names, one per link
+    # Added after the first release; defaults keep older producers working.
+    settling: BoolArray | None = None  # shape (n,): start-up samples, drawn but not judged
+    link_colours: tuple[tuple[int, int, int], ...] = ()  # RGB 0-255 per link (geom colours)
+    shapes: tuple[Shape, ...] = ()  # the model's geoms, drawn under the links
+    pins: dict[str, str] = field(default_factory=dict)  # label -> point: one per pin
 
 
 def true_runs(mask: BoolArray) -> list[tuple[int, int]]:

@@ -202,10 +202,11 @@ def write_outputs(report: ModelReport, out: Path) -> ModelReport:
     from sim_validate.recorder import write_recording
 
     t = time.perf_counter()
+    shown = report.to_json()  # the verdicts, drawn in both files
     rrd = write_recording(
-        out / f"{report.name}.rrd", report.traces, singular_inputs=report.singular
+        out / f"{report.name}.rrd", report.traces, singular_inputs=report.singular, report=shown
     )
-    png = write_plot(out / f"{report.name}.png", report.traces)
+    png = write_plot(out / f"{report.name}.png", report.traces, report=shown)
     timings = {**report.timings, "outputs": time.perf_counter() - t}
     outputs = {"recording": str(rrd.path), "plot": str(png)}
     return dataclasses.replace(report, outputs=outputs, timings=timings)

@@ -261,3 +261,31 @@ FIVE_BAR = """<mujoco><default><geom type="capsule" size=".05"/></default><world
     <site name="s2" pos="-.3 0 .2"/></body></body>
  </worldbody><equality><connect name="close" site1="s1" site2="s2"/></equality>
  <actuator><motor joint="ja"/></actuator></mujoco>"""
+
+
+def read_recording(path: str | os.PathLike[str]) -> dict[str, dict[str, list[object]]]:
+    """Entity -> component column -> values, read back from an .rrd without a viewer
+    (`rerun.chunk.RrdReader`). Temporal rows are sorted by their "time" (kept, as int ns,
+    under the key "time"); static rows come under the same entity with no "time"."""
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, list[dict[str, object]]] = {}
+    for chunk in RrdReader(str(path)).stream():
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if n != "rerun.controls.RowId"]
+        columns = {
+            n: (batch.column(n).cast("int64") if n == "time" else batch.column(n)).to_pylist()
+            for n in names
+        }
+        for i in range(batch.num_rows):
+            rows.setdefault(str(chunk.entity_path), []).append({n: columns[n][i] for n in names})
+    out: dict[str, dict[str, list[object]]] = {}
+    for entity, entries in rows.items():
+        entries.sort(key=lambda r: r.get("time", -1))  # type: ignore[arg-type, return-value]
+        cols: dict[str, list[object]] = {}
+        for r in entries:
+            for k, v in r.items():
+                if v is not None:
+                    cols.setdefault(k, []).append(v)
+        out[entity] = cols
+    return out

@@ -85,3 +85,26 @@ def test_importing_the_plotter_does_not_import_matplotlib() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_headline_and_tolerance_follow_the_report(tmp_path: Path) -> None:
+    """PASS in green with each verdict's line; no report: no tolerance line, says so."""
+    traces = two_scenarios()
+    report = {
+        "passed": True,
+        "verdicts": {
+            "dynamics": {"passed": True, "error": 6e-6, "tolerance": 1e-4, "unit": "relative"},
+            "dead-centre": {"passed": True, "error": 3e-6, "tolerance": 2e-4, "unit": "relative"},
+        },
+    }
+    write_plot(tmp_path / "p.png", traces, report=report)
+    canvas = plotter._cache.canvases[2]
+    assert canvas.title.get_text() == "cylinder-crank: PASS"
+    assert canvas.title.get_color() == plotter.PASS_GREEN
+    header = [t.get_text() for t in canvas.header]
+    assert header[0].startswith("PASS  dynamics") and "6e-06 <= tolerance 0.0001" in header[0]
+    assert [list(t.get_ydata()) for t in canvas.tolerance] == [[1e-4, 1e-4], [2e-4, 2e-4]]
+    write_plot(tmp_path / "q.png", traces)
+    assert canvas.title.get_text() == "cylinder-crank: no verdicts given"
+    assert not any(t.get_visible() for t in canvas.tolerance)
+    assert_png(tmp_path / "q.png")

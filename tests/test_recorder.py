@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import read_recording
 
 from analytic.errors import SimValidateError
 from mjcf.atomic import (
@@ -86,14 +87,19 @@ def two_scenarios(n: int = 300, outputs: int = 2, frames: int = 30) -> list[Trac
     ]
 
 
-def expected_entities(t: Trace, singular: int) -> set[str]:
+def expected_entities(t: Trace, singular: int, *, tolerance: bool = False) -> set[str]:
     s = f"/{t.scenario}"
-    out = {f"{s}/input/x", f"{s}/input/xdot", f"{s}/input/excluded", f"{s}/residual"}
-    out |= {f"{s}/mechanism/links", f"{s}/mechanism/points"}
+    out = {f"{s}/input/x", f"{s}/input/xdot", f"{s}/residual", f"{s}/verdicts"}
+    out |= {f"{s}/mechanism/links", f"{s}/mechanism/pins"}
     out |= {f"{s}/input/singular/{i}" for i in range(singular)}
     for r in t.rates:
         out |= {f"{s}/rate/{r.coordinate}", f"{s}/error/{r.coordinate}"}
-        out |= {f"{s}/error/{r.coordinate}/excluded"}
+    if tolerance:  # only with a report: the line and the bars of unjudged samples on it
+        out.add(f"{s}/error/tolerance")
+        if t.excluded.any():
+            out.add(f"{s}/error/singular")
+        if t.settling is not None and t.settling.any():
+            out.add(f"{s}/error/settling")
     return out
 
 
@@ -145,6 +151,48 @@ def test_recording_verifies_and_holds_every_entity(
     assert {"/viewport", "/time_panel"} <= entities
 
 
+def test_report_adds_the_tolerance_line_and_unjudged_bars(
+    tmp_path: Path, rerun_cli: Callable[..., str]
+) -> None:
+    """With a report, each scenario's error plot gets its verdict's tolerance line and the
+    settling / singular bars; the panel lists that scenario's verdicts only."""
+    stroke, dead = two_scenarios()
+    stroke = dataclasses.replace(stroke, settling=stroke.time < 0.02)
+    report = {
+        "name": "cylinder-crank",
+        "passed": False,
+        "verdicts": {
+            "geometry": {"passed": True, "error": 1e-16, "tolerance": 1e-9, "unit": "m"},
+            "dynamics": {
+                "passed": False,
+                "error": 5.4e-2,
+                "tolerance": 1e-4,
+                "unit": "relative",
+                "findings": ["too soft"],
+                "cause": "compliance",
+                "coverage": {"stroke_fraction": 0.97, "judged_samples": 1960},
+            },
+            "dead-centre": {"passed": True, "error": 3e-6, "tolerance": 2e-4, "unit": "relative"},
+        },
+    }
+    path = tmp_path / "r.rrd"
+    write_recording(path, [stroke, dead], report=report)
+    entities = stats_entities(rerun_cli("rrd", "stats", path))
+    data = {e for e in entities if e.startswith(("/stroke/", "/dead-centre/"))}
+    expected = expected_entities(stroke, 0, tolerance=True)
+    assert data == expected | expected_entities(dead, 0, tolerance=True)
+    rec = read_recording(path)
+    (text,) = rec["/stroke/verdicts"]["TextDocument:text"]
+    assert "# cylinder-crank: FAIL (dynamics)" in text[0]
+    assert "| dynamics | **FAIL** | 0.054 | 0.0001 | relative | compliance | " in text[0]
+    assert "stroke_fraction 0.97, judged_samples 1960" in text[0] and "- too soft" in text[0]
+    assert "dead-centre" not in text[0].split("\n", 1)[1]  # not a verdict of this scenario
+    dead_tol = np.ravel(rec["/dead-centre/error/tolerance"]["Scalars:scalars"])
+    assert np.allclose(dead_tol, np.log10(2e-4))  # the dead-centre's own tolerance
+    bar = np.ravel(np.array(rec["/stroke/error/settling"]["Scalars:scalars"], dtype=float))
+    assert np.array_equal(np.isfinite(bar), stroke.time < 0.02)
+
+
 def test_mechanism_is_drawn_with_up_up(tmp_path: Path, rerun_cli: Callable[..., str]) -> None:
     t = synthetic_trace(n=20, outputs=1, frames=2)
     a = np.array([[0.25, 0.375], [0.25, 0.375]])  # exact in float32
@@ -175,12 +223,12 @@ def test_failure_midway_leaves_the_existing_recording(
     real = recorder._send_scenario
     calls = 0
 
-    def flaky(rec: object, t: Trace, singular: dict[str, float]) -> int:
+    def flaky(rec: object, t: Trace, *args: object) -> int:
         nonlocal calls
         calls += 1
         if calls == 2:  # after one scenario was sent in full
             raise KeyboardInterrupt
-        return real(rec, t, singular)
+        return real(rec, t, *args)  # type: ignore[arg-type]
 
     monkeypatch.setattr(recorder, "_send_scenario", flaky)
     with pytest.raises(KeyboardInterrupt):

@@ -1,0 +1,180 @@
+"""What a person sees: each bundled recording read back draws the mechanism as the model
+is (every hinge anchor and loop site on a drawn link end at the initial pose) and says
+its verdicts, FAIL for a failing model; the PNG says them too."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import read_recording
+
+from mjcf.bundled import BUNDLED, bundled_path
+from mjcf.loader import load_model, load_spec
+from sim_validate import drawing, plotter, validate_model
+from sim_validate.instrument import instrument
+
+# The recording stores positions as float32: ~6e-8 relative on metre-scale mechanisms.
+FLOAT32_POSITION = 1e-6  # [m]
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("inspect")
+    return {n: validate_model(bundled_path(n), out=out, name=n) for n in BUNDLED}
+
+
+@pytest.fixture(scope="module")
+def soft(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The cylinder crank with its loop closure at MuJoCo's default softness: fails
+    dynamics (error ~5e-2)."""
+    out = tmp_path_factory.mktemp("soft")
+    xml = bundled_path("cylinder-crank").read_text()
+    text, n = re.subn(r"<equality solref=\"[^\"]*\" solimp=\"[^\"]*\"/>", "<equality/>", xml)
+    assert n == 1
+    path = out / "soft.xml"
+    path.write_text(text)
+    return validate_model(path, out=out, name="soft")
+
+
+def initial_pins(path: Path, *, every_site: bool = False) -> dict[str, np.ndarray]:
+    """Hinge anchors and loop sites (`every_site`: all sites) of the model at qpos0, in
+    the plane (x, z) [m]."""
+    loaded = load_model(path)
+    model = loaded.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    pins = {}
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+            pins[f"joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)}"] = data.xanchor[
+                j
+            ]
+    sites = [s for loop in loaded.metadata.loops for s in (loop.site1, loop.site2)]
+    if every_site:
+        sites = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
+    for site in sites:
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        pins[f"site {site}"] = data.site_xpos[sid]
+    return {k: np.array([v[0], v[2]]) for k, v in pins.items()}
+
+
+@pytest.mark.parametrize("name", list(BUNDLED))
+def test_every_pin_is_on_a_drawn_link_end(name: str, reports: dict[str, Any]) -> None:
+    rec = read_recording(reports[name].outputs["recording"])
+    links = rec["/stroke/mechanism/links"]
+    first = links["LineStrips2D:strips"][0]  # the first frame: the initial state
+    assert links["time"][0] == 0
+    ends = np.array([p for strip in first for p in strip]) * np.array([1.0, -1.0])  # y up
+    for pin, xy in initial_pins(bundled_path(name)).items():
+        gap = float(np.min(np.linalg.norm(ends - xy, axis=1)))
+        assert gap <= FLOAT32_POSITION, f"{name}: {pin} at {xy} is {gap:.3g} m from any link end"
+    # And the other way: a link ends at pins only (never at a body origin or a centre of
+    # mass that is not a pin).
+    pins_xy = np.stack(list(initial_pins(bundled_path(name), every_site=True).values()))
+    for end in ends:
+        gap = float(np.min(np.linalg.norm(pins_xy - end, axis=1)))
+        assert gap <= FLOAT32_POSITION, f"{name}: a link ends at {end}, {gap:.3g} m from any pin"
+    # Each pin labelled once: no two labels within a pin's merge distance.
+    pins = rec["/stroke/mechanism/pins"]
+    labels = pins["Points2D:labels"][0]
+    assert len(labels) == len(set(labels))
+    xy = np.array(pins["Points2D:positions"][0])
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(len(xy))
+    assert d.min() > drawing.PIN_MERGE, labels
+
+
+def test_links_move_with_the_model(reports: dict[str, Any]) -> None:
+    """A link end at the last frame is where the model's kinematics puts it (not a body's
+    centre of mass): the crank tip Q on the crank's link, at the recorded crank angle."""
+    rec = read_recording(reports["cylinder-crank"].outputs["recording"])
+    strips = rec["/stroke/mechanism/links"]["LineStrips2D:strips"]
+    last = np.array([p for s in strips[-1] for p in s]) * np.array([1.0, -1.0])
+    radius = np.linalg.norm(last, axis=1)  # distances from R at the origin
+    meta = load_model(bundled_path("cylinder-crank")).metadata
+    assert np.min(np.abs(radius - meta.parameters["l2"])) <= FLOAT32_POSITION
+
+
+def text_of(rec: dict[str, dict[str, list[Any]]], entity: str) -> str:
+    """The text of a static TextDocument (one row, one instance)."""
+    (row,) = rec[entity]["TextDocument:text"]
+    return str(row[0] if isinstance(row, list) else row)
+
+
+@pytest.mark.parametrize("name", list(BUNDLED))
+def test_recording_states_the_verdicts(name: str, reports: dict[str, Any]) -> None:
+    report = reports[name]
+    rec = read_recording(report.outputs["recording"])
+    text = text_of(rec, "/stroke/verdicts")
+    assert f"{name}: PASS" in text
+    for verdict in ("geometry", "kinematics", "dynamics"):
+        v = report.verdicts[verdict]
+        assert re.search(rf"\| {verdict} \| \*\*PASS\*\* \| {v.error:.2g} \| {v.tolerance:g}", text)
+    # The tolerance line of the error plot sits at log10 of the dynamics tolerance.
+    tol = rec["/stroke/error/tolerance"]["Scalars:scalars"]
+    assert np.allclose(np.ravel(tol), np.log10(report.verdicts["dynamics"].tolerance))
+    if name == "cylinder-crank":
+        dc = text_of(rec, "/dead-centre/verdicts")
+        assert "| dead-centre | **PASS**" in dc and "| dynamics |" not in dc
+
+
+def test_failing_model_says_fail(soft: Any) -> None:
+    assert not soft.passed and not soft.verdicts["dynamics"].passed
+    rec = read_recording(soft.outputs["recording"])
+    text = text_of(rec, "/stroke/verdicts")
+    assert "soft: FAIL (dynamics, dead-centre)" in text
+    assert "| dynamics | **FAIL**" in text and "| geometry | **PASS**" in text
+    assert "constraint compliance" in text  # the finding, in words
+    # The error drawn crosses the tolerance line.
+    err = np.array(rec["/stroke/error/theta2"]["Scalars:scalars"], dtype=float).ravel()
+    assert np.nanmax(err) > np.log10(soft.verdicts["dynamics"].tolerance)
+
+
+def test_failing_png_headline_and_tolerance_line(soft: Any) -> None:
+    """The plot's own objects (the PNG is their rendering): a red FAIL headline, the
+    failed verdict's line, a tolerance line at the tolerance on a log |error| axis, the
+    settling window shaded."""
+    canvas = plotter._cache.canvases[len(soft.traces)]
+    canvas.draw(soft.traces, soft.to_json())
+    assert canvas.title.get_text() == "soft: FAIL (dynamics, dead-centre)"
+    assert canvas.title.get_color() == plotter.FAIL_RED
+    lines = [t.get_text() for t in canvas.header]
+    assert any(line.startswith("FAIL  dynamics") and "> tolerance 0.0001" in line for line in lines)
+    ax_err = canvas.axes[1, 0]
+    assert ax_err.get_yscale() == "log"
+    tol = canvas.tolerance[0]
+    assert tol.get_visible() and list(tol.get_ydata()) == [1e-4, 1e-4]
+    lo, hi = ax_err.get_ylim()
+    assert lo < 1e-4 < hi
+    assert "settling (not judged)" in [t.get_text() for t in ax_err.get_legend().get_texts()]
+    png = Path(soft.outputs["plot"])
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.width >= 1200
+
+
+def test_drawing_follows_joint_anchors_not_body_origins(tmp_path: Path) -> None:
+    """A model whose hinge sits away from its body's origin (allowed by MJCF, never made by
+    the builder): the link is drawn from the anchor."""
+    spec = load_spec(bundled_path("four-bar"))
+    crank = spec.body("crank")
+    # Move the crank's body origin 0.1 m along x but keep every point where it was.
+    shift = np.array([0.1, 0.0, 0.0])
+    crank.pos = list(np.asarray(crank.pos) + shift)
+    for child in (*crank.joints, *crank.sites, *crank.geoms, *crank.bodies):
+        child.pos = list(np.asarray(child.pos) - shift)
+    inst = instrument(spec)
+    data = mujoco.MjData(inst.model)
+    mujoco.mj_forward(inst.model, data)
+    d = drawing.draw(inst, np.zeros(1), data.qpos[None].copy())
+    ends = {p for link in d.links for p in link}
+    assert "crank_hinge" in ends
+    jid = mujoco.mj_name2id(inst.model, mujoco.mjtObj.mjOBJ_JOINT, "crank_hinge")
+    assert np.allclose(d.points["crank_hinge"][0], data.xanchor[jid][[0, 2]])
+    bid = mujoco.mj_name2id(inst.model, mujoco.mjtObj.mjOBJ_BODY, "crank")
+    assert not np.allclose(d.points["crank_hinge"][0], data.xpos[bid][[0, 2]])
