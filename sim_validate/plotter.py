@@ -63,6 +63,8 @@ FAIL_RED = "#cf222e"
 EXCLUDED = "#d62728"
 SETTLING = "#808080"
 INPUT = "#2ca02c"
+LEGEND_COLUMNS = 4
+LEGEND_ROW_PT = 16  # [pt] height of a legend row at FONT - 1
 FINDING_CHARS = 150  # a failed verdict's first finding, cut to this many characters
 
 _cache = threading.local()  # n_cols -> _Canvas, per thread: figures are not shared
@@ -227,7 +229,10 @@ class _Canvas:
         ax_rate.set_ylabel(f"rate [{units}]", fontsize=FONT)
         ax_err.set_ylabel("|error| [-]", fontsize=FONT)
         ax_x.set_ylabel(f"{t.input_name} [{t.input_unit}]", fontsize=FONT)
-        ax_rate.set_title(f"{t.scenario}", fontsize=FONT + 2, loc="left", pad=22, weight="bold")
+        # Above the legend's rows (LEGEND_COLUMNS entries a row, two per output).
+        rows = -(-2 * len(t.rates) // LEGEND_COLUMNS)
+        pad = 6 + LEGEND_ROW_PT * max(rows, 1)
+        ax_rate.set_title(f"{t.scenario}", fontsize=FONT + 2, loc="left", pad=pad, weight="bold")
         settle = _runs(t.settling) if t.settling is not None else []
         for ax in (ax_rate, ax_err, ax_x):
             for a, b in _runs(t.excluded):
@@ -260,7 +265,7 @@ class _Canvas:
                 fontsize=FONT - 1,
                 loc="lower left",
                 bbox_to_anchor=(0.0, 1.0),
-                ncol=min(len(labels), 4),
+                ncol=min(len(labels), LEGEND_COLUMNS),
                 frameon=False,
                 borderaxespad=0.1,
                 handlelength=1.5,
