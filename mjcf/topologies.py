@@ -148,8 +148,10 @@ def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, 
     Until issue 12 the barrel was 0.9 s_lo long from F and the rod 0.8 s_lo: on the
     bundled crank (stroke 0.26-0.73 m) the rod left the barrel for more than half the
     stroke. Now the barrel is s_hi - s_lo + 2 margins longer than the stroke needs and may
-    reach behind the pivot P (a trunnion mount); the cylinder and piston bodies weigh more
-    accordingly (steel, the barrel a tube at a third of the density): see the README.
+    reach behind the pivot P (a trunnion mount); the cylinder and piston bodies weigh what
+    their steel capsules do (the barrel a tube at a third of the density): on the bundled
+    crank cylinder 1.82 -> 3.67 kg and piston 1.16 -> 2.82 kg, on the excavator 147 ->
+    161 kg and 107 -> 104 kg (the servo gains follow the effective inertia).
     """
     s_lo, s_hi = stroke
     margin = 2.0 * radius
@@ -352,7 +354,7 @@ BUCKET_HALF_WIDTH = 0.5  # [m] along y
 def _bucket_shell(a: Assembly) -> None:
     """The bucket as plates along BUCKET_PROFILE. Until issue 12 it was a solid box
     0.7 x 1.0 x 1.2 m from O4 along d that hid the linkage; the mass is the same, its
-    centre moves from 0.6 m along d to the plates' centroid (~0.85 m along d, 0.25 m off)."""
+    centre moves from 0.6 m along d to the plates' centroid (0.78 m along d, 0.23 m along n)."""
     o4, b = a.p("out.O4"), a.p("out.B")
     d = (o4 - b) / np.linalg.norm(o4 - b)
     n = np.array([-d[2], 0.0, d[0]])  # d turned +90 deg in the x-z plane
