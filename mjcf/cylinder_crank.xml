@@ -60,11 +60,13 @@
     <body name="cylinder" pos="0.5 0 0">
       <joint name="cylinder_hinge" class="hinge" ref="1.2433190577846607"/>
       <geom name="offset_arm" class="cylinder" size="0.018009956601613933 0.024999999999999998" pos="0.0080413847364126378 0 0.02367142014161782" quat="0.16300796657723074 -0 -0.98662475279731165 0" type="capsule"/>
-      <geom name="barrel" class="cylinder" size="0.027014934902420899 0.27101991320322788" pos="0.051135326234418521 0 0.035435185684205346" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule"/>
+      <geom name="barrel" class="cylinder" size="0.027014934902420899 0.27101991320322788" pos="0.051135326234418521 0 0.035435185684205346" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule" mass="0"/>
+      <geom name="barrel_mass" class="cylinder" size="0.027014934902420899 0.11700000000000001" pos="-0.094699476789946113 0 0.084976520849646825" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule" group="3" rgba="0 0 0 0"/>
       <site name="F" class="pin" pos="0.016082769472825276 0 0.04734284028323564"/>
       <body name="piston" pos="-0.23010000000000003 0 0.13097324154192722">
         <joint name="piston_slide" class="slide" ref="0.26000000000000001" axis="-0.94685680566471275 0 0.3216553894565059"/>
-        <geom name="rod" class="rod" size="0.014407965281291147 0.26600995660161386" pos="0.25187333778281296 0 -0.085563536190000358" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule"/>
+        <geom name="rod" class="rod" size="0.014407965281291147 0.26600995660161386" pos="0.25187333778281296 0 -0.085563536190000358" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule" mass="0"/>
+        <geom name="rod_mass" class="rod" size="0.014407965281291147 0.10400000000000001" pos="0.098473107789130127 0 -0.033452160503476616" quat="0.58238501463529013 -0 0.81291309174367032 0" type="capsule" group="3" rgba="0 0 0 0"/>
         <site name="Q_piston" class="pin"/>
       </body>
     </body>
@@ -78,7 +80,7 @@
 
   <actuator>
     <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
-    <general name="cylinder" joint="piston_slide" ctrlrange="0.26000000000000001 0.72999999999999998" ctrllimited="true" input="pos" biastype="affine" gainprm="21000" biasprm="0 -21000 -650"/>
+    <general name="cylinder" joint="piston_slide" ctrlrange="0.26000000000000001 0.72999999999999998" ctrllimited="true" input="pos" biastype="affine" gainprm="11000" biasprm="0 -11000 -360"/>
   </actuator>
 
   <custom>

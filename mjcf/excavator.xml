@@ -70,21 +70,24 @@
     </body>
     <body name="cylinder" pos="2 0 0">
       <joint name="cylinder_hinge" class="hinge" ref="1.3449135501978269"/>
-      <geom name="barrel" class="cylinder" size="0.10779784805380835 0.76936523203587215" pos="-0.60974162668116816 0 0.14012141726992017" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule"/>
+      <geom name="barrel" class="cylinder" size="0.10779784805380835 0.76936523203587215" pos="-0.60974162668116816 0 0.14012141726992017" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule" mass="0"/>
+      <geom name="barrel_mass" class="cylinder" size="0.10779784805380835 0.69750000000000001" pos="-0.67978125 0 0.15621684335703856" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule" group="3" rgba="0 0 0 0"/>
       <site name="F" class="pin"/>
       <body name="piston" pos="-1.5106250000000001 0 0.347148540793419">
         <joint name="piston_slide" class="slide" ref="1.55" axis="-0.9745967741935484 0 0.22396680051188325"/>
-        <geom name="rod" class="rod" size="0.057492185628697789 0.59936523203587233" pos="0.58413942170592881 0 -0.13423791335713683" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule"/>
+        <geom name="rod" class="rod" size="0.057492185628697789 0.59936523203587233" pos="0.58413942170592881 0 -0.13423791335713683" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule" mass="0"/>
+        <geom name="rod_mass" class="rod" size="0.057492185628697789 0.62000000000000011" pos="0.60425000000000006 0 -0.13885941631736765" quat="0.62290978459489488 -0 0.78229367903361058 0" type="capsule" group="3" rgba="0 0 0 0"/>
         <site name="Q_piston" class="pin"/>
       </body>
     </body>
     <body name="bucket" pos="-0.41579684857218707 0 0.059270403385144228">
       <joint name="bucket_hinge" class="hinge" ref="-2.1088688734441021"/>
       <geom name="bucket" class="output" size="0.071865232035872237 0.23000000000000001" pos="0.14456251125304892 0 0.17889013483200272" quat="0.33332927045059296 -0 -0.94281047801818341 0" type="capsule"/>
-      <geom name="bucket_plate0" class="output" size="0.37831864876053889 0.5 0.029999999999999999" pos="-0.27458890635431937 0 -0.260242065214559" quat="0.37026083563467771 0 0.92892783013273439 0" type="box" mass="168.2379705006401"/>
-      <geom name="bucket_plate1" class="output" size="0.23048861143232224 0.5 0.029999999999999999" pos="-0.54250354855421778 0 -0.75087608818371721" quat="0.71727157463976776 0 0.69679371998733464 0" type="box" mass="102.49808286725202"/>
-      <geom name="bucket_plate2" class="output" size="0.2015564437074637 0.5 0.029999999999999999" pos="-0.39598596185599527 0 -1.1264191573357507" quat="0.92027636496645382 0 0.39126897664411148 0" type="box" mass="89.631973316053944"/>
-      <geom name="bucket_plate3" class="output" size="0.20155644370746376 0.5 0.029999999999999999" pos="-0.057177314438692284 0 -1.3037851643248513" quat="0.99678093143017543 0 0.080173404176147489 0" type="box" mass="89.631973316053958"/>
+      <geom name="bucket_mass" class="output" size="0.34999999999999998 0.34999999999999998 0.60000000000000009" pos="-0.37711959457317112 0 -0.46666991695305055" quat="0.94281047801818341 0 0.33332927045059302 0" type="box" group="3" rgba="0 0 0 0" mass="450"/>
+      <geom name="bucket_plate0" class="output" size="0.37831864876053889 0.5 0.029999999999999999" pos="-0.27458890635431937 0 -0.260242065214559" quat="0.37026083563467771 0 0.92892783013273439 0" type="box" density="0"/>
+      <geom name="bucket_plate1" class="output" size="0.23048861143232224 0.5 0.029999999999999999" pos="-0.54250354855421778 0 -0.75087608818371721" quat="0.71727157463976776 0 0.69679371998733464 0" type="box" density="0"/>
+      <geom name="bucket_plate2" class="output" size="0.2015564437074637 0.5 0.029999999999999999" pos="-0.39598596185599527 0 -1.1264191573357507" quat="0.92027636496645382 0 0.39126897664411148 0" type="box" density="0"/>
+      <geom name="bucket_plate3" class="output" size="0.20155644370746376 0.5 0.029999999999999999" pos="-0.057177314438692284 0 -1.3037851643248513" quat="0.99678093143017543 0 0.080173404176147489 0" type="box" density="0"/>
       <site name="B_bucket" class="pin" pos="0.28912502250609784 0 0.35778026966400545"/>
     </body>
   </worldbody>
@@ -100,7 +103,7 @@
 
   <actuator>
     <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
-    <general name="bucket_cylinder" joint="piston_slide" ctrlrange="1.55 2.4500000000000002" ctrllimited="true" input="pos" biastype="affine" gainprm="10000000" biasprm="0 -10000000 -320000"/>
+    <general name="bucket_cylinder" joint="piston_slide" ctrlrange="1.55 2.4500000000000002" ctrllimited="true" input="pos" biastype="affine" gainprm="6500000" biasprm="0 -6500000 -210000"/>
   </actuator>
 
   <custom>

@@ -17,6 +17,8 @@ import numpy as np
 from analytic.chain import Chain
 from mjcf.metadata import JointMap, Loop
 
+# Geoms that carry mass but are not drawn (MuJoCo's viewer shows groups 0-2 by default).
+BALLAST_GROUP = 3
 DENSITY = 7850.0  # steel [kg/m^3]: link masses from their capsules
 
 # Colours, in values exact in float32 so the XML stays readable.
@@ -104,16 +106,28 @@ class Assembly:
 
     def capsule(
         self, body: str, name: str, a: np.ndarray, b: np.ndarray, cls: str, radius: float = 1.0
-    ) -> None:
+    ) -> mujoco.MjsGeom:
         """A capsule from world point a to b (radius in units of self.radius); its mass
         follows from the steel density."""
-        self.bodies[body].add_geom(
+        geom: mujoco.MjsGeom = self.bodies[body].add_geom(
             default=self.cls(cls),
             name=name,
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
             fromto=[*self.local(body, a), *self.local(body, b)],
             size=[radius * self.radius, 0.0, 0.0],
         )
+        return geom
+
+    def shape_only(self, geom: mujoco.MjsGeom) -> None:
+        """Make a geom drawn but massless: its body's mass comes from a ballast geom."""
+        geom.density = 0.0
+        geom.mass = 0.0
+
+    def ballast(self, geom: mujoco.MjsGeom) -> None:
+        """Make a geom mass only: in group BALLAST_GROUP, transparent (not drawn by MuJoCo's
+        default visualisation nor by the suite's recordings)."""
+        geom.group = BALLAST_GROUP
+        geom.rgba = [0.0, 0.0, 0.0, 0.0]
 
     def connect(self, name: str, point: str, site1: str, site2: str, why: str) -> None:
         """Close a loop: pull site1 and site2 (the two sides of the cut at `point`) together."""
@@ -148,11 +162,11 @@ def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, 
     Until issue 12 the barrel was 0.9 s_lo long from F and the rod 0.8 s_lo: on the
     bundled crank (stroke 0.26-0.73 m) the rod left the barrel for more than half the
     stroke. Now the barrel is s_hi - s_lo + 2 margins longer than the stroke needs and may
-    reach behind the pivot P (a trunnion mount); the cylinder and piston bodies weigh what
-    their steel capsules do (the barrel a tube at a third of the density): on the bundled
-    crank cylinder 1.82 -> 3.67 kg and piston 1.16 -> 2.82 kg, on the excavator 147 ->
-    161 kg and 107 -> 104 kg (the servo gains follow the effective inertia).
-    """
+    reach behind the pivot P (a trunnion mount). The drawn capsules are massless; the
+    masses stay those of the old capsules (invisible ballast geoms). Weighed as steel
+    instead (cylinder 1.82 -> 3.67 kg, piston 1.16 -> 2.82 kg on the bundled crank), they
+    moved the dynamics errors by up to 10 % and hid a fault: the bundled crank with its
+    closure's solimp softened to (0.5, 0.6) fell from 1.4e-4 (fails) to 5.8e-5 (passes)."""
     s_lo, s_hi = stroke
     margin = 2.0 * radius
     front = 0.9 * s_lo
@@ -202,13 +216,24 @@ def cylinder_crank(
     a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4")
     if np.linalg.norm(a.p("F") - a.p("P")) > 1e-9 * a.scale:
         a.capsule("cylinder", "offset_arm", a.p("P"), a.p("F"), "cylinder")
+    # The drawn barrel and rod cover the stroke; their masses stay those of the capsules
+    # the builder had before issue 12 (ballast: the dynamics, and every figure measured
+    # on the bundled models, unchanged; see _barrel_and_rod).
     back, front, rod = _barrel_and_rod(stroke, a.radius)
-    a.capsule("cylinder", "barrel", a.p("F") - back * u, a.p("F") + front * u, "cylinder", 1.5)
+    a.shape_only(
+        a.capsule("cylinder", "barrel", a.p("F") - back * u, a.p("F") + front * u, "cylinder", 1.5)
+    )
+    a.ballast(
+        a.capsule(
+            "cylinder", "barrel_mass", a.p("F"), a.p("F") + 0.9 * stroke[0] * u, "cylinder", 1.5
+        )
+    )
     a.site("cylinder", "F", "F")
 
     a.body("piston", "cylinder", "Q")
     a.slide("piston", "piston_slide", role="input", coordinate="s", axis=u)
-    a.capsule("piston", "rod", a.p("Q") - rod * u, a.p("Q"), "rod", 0.8)
+    a.shape_only(a.capsule("piston", "rod", a.p("Q") - rod * u, a.p("Q"), "rod", 0.8))
+    a.ballast(a.capsule("piston", "rod_mass", a.p("Q") - 0.8 * stroke[0] * u, a.p("Q"), "rod", 0.8))
     q_piston = a.site("piston", "Q_piston", "Q")
     a.connect(
         "loop_Q",
@@ -346,17 +371,26 @@ def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
 # The bucket's profile in its own plane frame (d: from B through O4, n: d turned +90 deg),
 # from O4 [m]: back plate, floor, lip; an open shell, so the linkage stays visible.
 BUCKET_PROFILE = ((0.0, 0.0), (0.75, -0.1), (1.1, 0.2), (1.15, 0.6), (0.95, 0.95))
-BUCKET_MASS = 450.0  # [kg] spread over the plates by length (the box before weighed 450)
+BUCKET_MASS = 450.0  # [kg] the bucket's ballast box, as before issue 12
 BUCKET_PLATE = 0.03  # [m] half-thickness of a plate
 BUCKET_HALF_WIDTH = 0.5  # [m] along y
 
 
 def _bucket_shell(a: Assembly) -> None:
-    """The bucket as plates along BUCKET_PROFILE. Until issue 12 it was a solid box
-    0.7 x 1.0 x 1.2 m from O4 along d that hid the linkage; the mass is the same, its
-    centre moves from 0.6 m along d to the plates' centroid (0.78 m along d, 0.23 m along n)."""
+    """The bucket drawn as plates along BUCKET_PROFILE, massless. Until issue 12 it was a
+    solid box 0.7 x 0.7 x 1.2 m from O4 along d that hid the linkage; that box stays as
+    the bucket's mass (450 kg, ballast, not drawn), so the dynamics are unchanged."""
     o4, b = a.p("out.O4"), a.p("out.B")
     d = (o4 - b) / np.linalg.norm(o4 - b)
+    box = a.bodies["bucket"].add_geom(
+        default=a.cls("output"),
+        name="bucket_mass",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        fromto=[*a.local("bucket", o4), *a.local("bucket", o4 + 1.2 * d)],
+        size=[0.35, 0.5, 0.0],
+        mass=BUCKET_MASS,
+    )
+    a.ballast(box)
     n = np.array([-d[2], 0.0, d[0]])  # d turned +90 deg in the x-z plane
     pts = [o4 + u * d + v * n for u, v in BUCKET_PROFILE]
     lengths = [float(np.linalg.norm(q - p)) for p, q in itertools.pairwise(pts)]
@@ -371,5 +405,5 @@ def _bucket_shell(a: Assembly) -> None:
             pos=a.local("bucket", 0.5 * (p + q)),
             quat=[math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0],
             size=[0.5 * lengths[k], BUCKET_HALF_WIDTH, BUCKET_PLATE],
-            mass=BUCKET_MASS * lengths[k] / sum(lengths),
+            density=0.0,
         )
