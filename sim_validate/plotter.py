@@ -242,6 +242,9 @@ class _Canvas:
             for a, b in settle:
                 self.spans.append(ax.axvspan(t.time[a], t.time[b], color=SETTLING, alpha=0.3, lw=0))
             ax.relim()
+            # set_ylim (below, on a figure reused from an earlier model) turns autoscaling
+            # off: turn it back on, or a failing model's errors run off the top.
+            ax.set_autoscaley_on(True)
             ax.autoscale_view(scalex=False)
             ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
         if tolerance is not None:

@@ -108,3 +108,23 @@ def test_headline_and_tolerance_follow_the_report(tmp_path: Path) -> None:
     assert canvas.title.get_text() == "cylinder-crank: no verdicts given"
     assert not any(t.get_visible() for t in canvas.tolerance)
     assert_png(tmp_path / "q.png")
+
+
+def test_error_axis_rescales_for_each_model(tmp_path: Path) -> None:
+    """The figure is reused: a model whose errors are a thousand times larger than the
+    previous one's must still have all of them inside the log axis."""
+    small = synthetic_trace()
+    big = dataclasses.replace(
+        small,
+        rates=tuple(dataclasses.replace(r, error=r.error * 0 + 5e-3) for r in small.rates),
+    )
+    report = {
+        "passed": True,
+        "verdicts": {
+            "dynamics": {"passed": True, "error": 1e-6, "tolerance": 1e-4, "unit": "relative"}
+        },
+    }
+    write_plot(tmp_path / "a.png", [small], report=report)
+    write_plot(tmp_path / "b.png", [big], report=report)
+    lo, hi = plotter._cache.canvases[1].axes[1, 0].get_ylim()
+    assert lo < 1e-4 and hi >= 5e-3
