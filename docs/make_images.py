@@ -182,15 +182,20 @@ def viewer(rrd: Path, out: Path, settle: float = SETTLE) -> None:
 
 
 def main() -> None:
+    global SIZE
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", default="renders,plots,viewer")
     parser.add_argument("--settle", type=float, default=SETTLE)
     parser.add_argument("--rrd", type=Path, help="screenshot this recording only")
+    parser.add_argument("--size", default=f"{SIZE[0]}x{SIZE[1]}", help="viewer window WxH")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     parts = set(args.only.split(","))
+    w, h = (int(v) for v in args.size.split("x"))
+    SIZE = (w, h)
     if args.rrd:
-        viewer(args.rrd, DOCS / f"viewer-{args.rrd.stem}.png", args.settle)
+        suffix = "" if SIZE == (1600, 1000) else f"-{w}x{h}"
+        viewer(args.rrd, DOCS / f"viewer-{args.rrd.stem}{suffix}.png", args.settle)
         return
     if "renders" in parts:
         renders()

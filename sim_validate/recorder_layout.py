@@ -80,8 +80,7 @@ def blueprint(traces: Sequence[Trace]) -> rrb.Blueprint:
             ),
             rrb.TimeSeriesView(
                 origin=f"{s}/error",
-                name="log10 |sim - pred| / max|sim| [-]; red line: tolerance; "
-                "grey bar: settling, red bar: singular (not judged)",
+                name="log10 |error| [-] (red line: tolerance; grey, red bars: settling, singular, not judged)",
                 plot_legend=hidden,
             ),
         ]
