@@ -80,7 +80,8 @@ def blueprint(traces: Sequence[Trace]) -> rrb.Blueprint:
             ),
             rrb.TimeSeriesView(
                 origin=f"{s}/error",
-                name="log10 |error| [-] (red line: tolerance; grey, red bars: settling, singular, not judged)",
+                name="log10 |error| [-] (red line: tolerance; grey, red bars: settling, "
+                "singular, not judged)",
                 plot_legend=hidden,
             ),
         ]
