@@ -224,6 +224,7 @@ def dead_centre_run(
     )
     positions = instrumented.positions(traj.sensordata)  # row k sensed at state k
     residual = instrumented.loop_residual(positions)
+    drawn = drawing.draw(instrumented, traj.time[:-1], traj.qpos[:-1])
     trace = Trace(
         name=name,
         scenario="dead-centre",
@@ -235,7 +236,12 @@ def dead_centre_run(
         rates=(RateTrace(chain.input_name, slide.joint, "m/s", sdot, predicted, err),),
         residual=residual,
         excluded=np.zeros(len(t), dtype=bool),
-        **drawing.draw(instrumented, traj.time[:-1], traj.qpos[:-1]).fields(),  # type: ignore[arg-type]
+        frame_time=drawn.frame_time,
+        points=drawn.points,
+        links=drawn.links,
+        link_colours=drawn.link_colours,
+        shapes=drawn.shapes,
+        pins=drawn.pins,
     )
     return verdict, trace
 

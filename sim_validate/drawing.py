@@ -45,16 +45,6 @@ class Drawing:
     shapes: tuple[Shape, ...] = ()
     pins: dict[str, str] = field(default_factory=dict)
 
-    def fields(self) -> dict[str, object]:
-        return {
-            "frame_time": self.frame_time,
-            "points": self.points,
-            "links": self.links,
-            "link_colours": self.link_colours,
-            "shapes": self.shapes,
-            "pins": self.pins,
-        }
-
 
 def _rgb(model: mujoco.MjModel, geom: int) -> tuple[int, int, int, int]:
     rgba = model.geom_rgba[geom]

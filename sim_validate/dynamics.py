@@ -137,7 +137,12 @@ def _trace(
         residual=instrumented.loop_residual(positions),
         excluded=comparison.excluded if comparison else np.zeros(n, dtype=bool),
         settling=comparison.settling if comparison else None,
-        **drawn.fields(),  # type: ignore[arg-type]
+        frame_time=drawn.frame_time,
+        points=drawn.points,
+        links=drawn.links,
+        link_colours=drawn.link_colours,
+        shapes=drawn.shapes,
+        pins=drawn.pins,
     )
 
 
