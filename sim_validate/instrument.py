@@ -21,7 +21,7 @@ from mjcf.recognise import loop_site_names
 from sim_validate.errors import ClosureError
 from sim_validate.trace import FloatArray
 
-_PREFIX = "sim_validate:pos:"
+SENSOR_PREFIX = "sim_validate:pos:"  # names of the harness's position sensors
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class Instrumented:
 
 
 def _sensor_name(i: int) -> str:
-    return f"{_PREFIX}{i}"
+    return f"{SENSOR_PREFIX}{i}"
 
 
 def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:

@@ -31,7 +31,7 @@ import numpy as np
 
 from mjcf.atomic import atomic_path
 from sim_validate import verdict_view
-from sim_validate.trace import BoolArray, Trace
+from sim_validate.trace import BoolArray, Trace, true_runs
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -72,9 +72,7 @@ _cache = threading.local()  # n_cols -> _Canvas, per thread: figures are not sha
 
 def _runs(mask: BoolArray) -> list[tuple[int, int]]:
     """Start and end indices (inclusive) of the runs of True in `mask`."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    return [(a, b - 1) for a, b in true_runs(mask)]
 
 
 def _header(report: Mapping[str, Any] | None, traces: Sequence[Trace]) -> list[tuple[str, str]]:
