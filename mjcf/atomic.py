@@ -10,14 +10,21 @@ the final name is left untouched.
 
 Temporary names are `.{stem}.tmp-{random}{suffix}`: hidden, never equal to a final name,
 and ending in the target's suffix so that libraries choosing a format from the file name
-(matplotlib's `savefig`) still see `.png`.
+(matplotlib's `savefig`) still see `.png`. A run killed outright (SIGKILL, power loss)
+cannot remove its temporary files; `remove_stale_temps` removes them on the next run.
+
+Only regular files are ever replaced: a final name taken by a directory, a device node, a
+FIFO, a socket or a symbolic link (dangling or not), or a directory under /proc, /sys or
+/dev, is refused with an OutputError before anything is written (`check_target`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import secrets
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,12 +32,122 @@ from mjcf.errors import OutputError
 
 __all__ = [
     "OutputError",
+    "RunOutputError",
     "atomic_path",
     "check_output_dir",
+    "check_target",
+    "commit",
+    "free_space_hint",
+    "remove_stale_temps",
+    "reserve_temp",
     "temp_name_glob",
     "write_bytes",
     "write_text",
 ]
+
+
+class RunOutputError(OutputError):
+    """An output that could not be written once a run had started writing its folder (a
+    full disk, a file system gone read-only, an immutable file): exit 3, the folder left
+    consistent (see sim_validate.folder)."""
+
+
+# Trees of kernel interfaces and device nodes: a file written there is not an output.
+_SPECIAL_TREES = ("/proc", "/sys", "/dev")
+
+
+def _special_tree(directory: Path) -> str | None:
+    real = os.path.realpath(directory)
+    return next((t for t in _SPECIAL_TREES if real == t or real.startswith(t + "/")), None)
+
+
+def _read_only(directory: Path) -> bool:
+    try:
+        return bool(os.statvfs(directory).f_flag & os.ST_RDONLY)
+    except OSError:
+        return False
+
+
+def os_error_hint(exc: OSError, directory: Path) -> str:
+    """The cause of a failed write in words, with the fix that matches it."""
+    code = exc.errno
+    if code == errno.EROFS or (code in (errno.EACCES, errno.EPERM) and _read_only(directory)):
+        return (
+            f"'{directory}' is on a read-only file system; choose an output directory on a "
+            "writable one"
+        )
+    if code in (errno.ENOSPC, errno.EDQUOT):
+        return f"the file system of '{directory}' is full; free space or choose another one"
+    if code == errno.EPERM:
+        return (
+            "the operation is not permitted (an immutable or append-only file? see lsattr); "
+            "make it writable or choose another output directory"
+        )
+    if code == errno.EACCES:
+        return f"permission denied; fix the permissions of '{directory}' or choose another one"
+    return f"{exc.strerror or exc}; choose another output directory"
+
+
+def free_space_hint(directory: Path, exc: BaseException) -> str:
+    """For a writer that failed without an OSError (rerun raises RuntimeError when its
+    file sink hits a full disk): the full or read-only file system if it is one, else the
+    writer's own words."""
+    try:
+        st = os.statvfs(directory)
+    except OSError:
+        return str(exc)
+    if st.f_flag & os.ST_RDONLY:
+        return f"'{directory}' is on a read-only file system; choose a writable one"
+    if st.f_bavail * st.f_frsize < 1_000_000:  # under 1 MB left: a recording does not fit
+        return f"the file system of '{directory}' is full; free space or choose another one"
+    return f"{type(exc).__name__}: {exc}"
+
+
+def check_target(path: str | os.PathLike[str]) -> Path:
+    """OutputError unless `path` may be replaced by a regular file: it does not exist or
+    is a regular file (not a symlink, directory, device, FIFO or socket), and its directory
+    is not under /proc, /sys or /dev. Returns the path."""
+    target = Path(path)
+    tree = _special_tree(target.parent)
+    if tree is not None:
+        raise OutputError(
+            f"refusing to write '{target}': it is under {tree}, which holds kernel interfaces "
+            "and devices, not files; choose an output path elsewhere"
+        )
+    try:
+        st = os.lstat(target)
+    except FileNotFoundError:
+        return target
+    except OSError as exc:
+        raise OutputError(f"cannot write '{target}': {os_error_hint(exc, target.parent)}") from exc
+    if stat.S_ISREG(st.st_mode):
+        return target
+    if stat.S_ISLNK(st.st_mode):
+        raise OutputError(
+            f"refusing to replace '{target}': it is a symbolic link (to "
+            f"'{os.readlink(target)}'); outputs replace only regular files: give the real "
+            "path or remove the link"
+        )
+    if stat.S_ISDIR(st.st_mode):
+        raise OutputError(
+            f"cannot write '{target}': a directory has that name; remove it or choose "
+            "another output name"
+        )
+    what = _kind(st.st_mode)
+    raise OutputError(
+        f"refusing to replace '{target}': it is {what}, not a regular file; remove it or "
+        "choose another output name"
+    )
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device node"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
 
 
 def temp_name_glob(path: str | os.PathLike[str]) -> str:
@@ -64,6 +181,17 @@ def check_output_dir(directory: str | os.PathLike[str]) -> Path:
         raise OutputError(
             f"output directory '{shown}' is not a directory; choose a directory for the outputs"
         )
+    tree = _special_tree(d)
+    if tree is not None:
+        raise OutputError(
+            f"output directory '{shown}' is under {tree}, which holds kernel interfaces and "
+            "devices, not files; choose another output directory"
+        )
+    if _read_only(d):
+        raise OutputError(
+            f"output directory '{shown}' is on a read-only file system; choose an output "
+            "directory on a writable one"
+        )
     if not os.access(d, os.W_OK | os.X_OK):
         raise OutputError(
             f"output directory '{shown}' is not writable; fix its permissions "
@@ -77,6 +205,7 @@ def _reserve_temp(target: Path) -> tuple[Path, int]:
     return its path and an open descriptor. Mode 0o666 filtered by the umask, like any
     file the user creates (mkstemp's 0o600 would leak into the final file)."""
     check_output_dir(target.parent)
+    check_target(target)
     for _ in range(16):
         tmp = target.with_name(f".{target.stem}.tmp-{secrets.token_hex(4)}{target.suffix}")
         try:
@@ -86,7 +215,7 @@ def _reserve_temp(target: Path) -> tuple[Path, int]:
         except OSError as exc:
             raise OutputError(
                 f"cannot create a file in output directory '{target.parent}': "
-                f"{exc.strerror}; fix its permissions or choose another output directory"
+                f"{os_error_hint(exc, target.parent)}"
             ) from exc
         return tmp, fd
     raise OutputError(f"could not find a free temporary name beside '{target}'")
@@ -108,6 +237,7 @@ def _fsync_dir(directory: Path) -> None:
 
 def _rename(tmp: Path, target: Path) -> None:
     """Rename the finished `tmp` to `target`, then fsync the directory."""
+    check_target(target)  # a node may have appeared there while the file was written
     try:
         os.replace(tmp, target)
     except IsADirectoryError as exc:
@@ -116,7 +246,7 @@ def _rename(tmp: Path, target: Path) -> None:
             "another output name"
         ) from exc
     except OSError as exc:
-        raise OutputError(f"cannot write '{target}': {exc.strerror}") from exc
+        raise OutputError(f"cannot write '{target}': {os_error_hint(exc, target.parent)}") from exc
     _fsync_dir(target.parent)
 
 
@@ -131,16 +261,52 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp, fd = _reserve_temp(target)
     os.close(fd)
     try:
-        yield tmp
-        if not tmp.exists():
-            raise OutputError(f"nothing was written for '{target}' (the writer left no file)")
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        try:
+            yield tmp
+            if not tmp.exists():
+                raise OutputError(f"nothing was written for '{target}' (the writer left no file)")
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+        except OSError as exc:  # a full disk, a quota, a file system gone read-only
+            raise OutputError(
+                f"cannot write '{target}': {os_error_hint(exc, target.parent)}"
+            ) from exc
         _rename(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def reserve_temp(path: str | os.PathLike[str]) -> Path:
+    """A fresh, empty temporary file beside `path` (checked as check_target), for a writer
+    that fills it now and a `commit` that renames it into place later."""
+    tmp, fd = _reserve_temp(Path(path))
+    os.close(fd)
+    return tmp
+
+
+def commit(tmp: Path, path: str | os.PathLike[str]) -> Path:
+    """Rename the finished temporary file `tmp` to `path` (checked as check_target)."""
+    _rename(tmp, Path(path))
+    return Path(path)
+
+
+def is_temp_name(name: str) -> bool:
+    """Whether `name` is one of the temporary names this module makes."""
+    return name.startswith(".") and ".tmp-" in name
+
+
+def remove_stale_temps(directory: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files a killed run left in `directory` (regular files with a
+    temporary name; call it only while holding the directory's lock). Returns them."""
+    removed = []
+    for p in Path(directory).iterdir():
+        if is_temp_name(p.name) and p.is_file() and not p.is_symlink():
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+                removed.append(p)
+    return removed
 
 
 def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

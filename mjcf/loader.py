@@ -10,6 +10,7 @@ metadata the model does not have (listing those it has).
 from __future__ import annotations
 
 import os
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,9 +47,20 @@ def _check_file(path: Path) -> str:
     if not path.is_file():
         raise ModelFileError(f"model path {str(path)!r} is not a file (a directory?)")
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
+        raw = path.read_bytes()
+    except OSError as exc:
         raise ModelFileError(f"cannot read model file {str(path)!r}: {exc}") from exc
+    try:
+        text = _decode(path, raw)
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"cannot read model file {str(path)!r}: {exc}") from exc
+    if _DOCTYPE.search(text):
+        # ElementTree expands a DTD's internal entities, MuJoCo's parser does not: the
+        # metadata and the model would be two readings of one file.
+        raise ModelFileError(
+            f"model file {str(path)!r} has a <!DOCTYPE> (entity declarations), which MuJoCo "
+            "does not read; remove it and write the values out in full"
+        )
     if not text.strip():
         raise ModelFileError(f"model file {str(path)!r} is empty; an MJCF model is needed")
     try:
@@ -64,6 +76,26 @@ def _check_file(path: Path) -> str:
             f"an MJCF model's is <mujoco> (URDF and other formats are not read)"
         )
     return text
+
+
+_DOCTYPE = re.compile(r"<!DOCTYPE", re.IGNORECASE)
+_DECLARED = re.compile(rb"""^\s*<\?xml[^>]*encoding\s*=\s*["']([A-Za-z0-9._-]+)["']""")
+_UTF8 = {"utf-8", "utf8", "us-ascii", "ascii"}
+
+
+def _decode(path: Path, raw: bytes) -> str:
+    """The file's text as MuJoCo reads it (UTF-8). An encoding declared in the XML other
+    than UTF-8 is honoured when it reads the bytes the same way (pure ASCII), else refused
+    (MuJoCo would read names and fields differently)."""
+    m = _DECLARED.match(raw)
+    declared = m.group(1).decode().lower() if m else "utf-8"
+    if declared not in _UTF8 and not raw.isascii():
+        raise ModelFileError(
+            f"model file {str(path)!r} is declared encoding {declared!r}, but MuJoCo reads "
+            f"UTF-8 only; convert it (iconv -f {declared} -t UTF-8) and declare "
+            'encoding="UTF-8"'
+        )
+    return raw.decode("utf-8")
 
 
 def load_spec(path: str | os.PathLike[str]) -> mujoco.MjSpec:

@@ -2,7 +2,8 @@
 
 Exit codes: 0 every verdict passed; 1 a verdict failed (or, with --baseline, an error grew
 past the baseline's factor); 2 bad usage or bad input (one line on stderr naming the
-problem and the fix, never a traceback); 130 / 143 interrupted by SIGINT / SIGTERM
+problem and the fix, never a traceback); 3 the outputs could not be written once the run
+had started (a full or read-only file system); 130 / 143 interrupted by SIGINT / SIGTERM
 (outputs of finished models stay intact).
 
 One style throughout: what a command acts on is positional (`run NAME|PATH...`,
@@ -13,8 +14,21 @@ read strictly (`sim_validate.arguments`).
 
 from __future__ import annotations
 
-import argparse
+import os
 import signal
+
+
+def _exit_now(signum: int, frame: object) -> None:
+    # Until main() is ready nothing has been written: end at once, with the exit code a
+    # signal handled later gives, and no KeyboardInterrupt traceback from an import.
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__":  # python -m sim_validate.cli: before the heavy imports below
+    signal.signal(signal.SIGINT, _exit_now)
+    signal.signal(signal.SIGTERM, _exit_now)
+
+import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -37,7 +51,7 @@ from sim_validate.scenario import Scenario
 
 __all__ = ["build_parser", "main", "parameter_help"]
 
-EXIT_PASSED, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_PASSED, EXIT_FAILED, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3
 
 DEFAULT = Scenario()  # the defaults of every scenario option
 
@@ -272,33 +286,64 @@ def main(argv: Sequence[str] | None = None) -> int:
         kinds = ", ".join(KINDS)
         message = f"give a kind: {kinds} (see 'sim-validate new --help')"
         parser.exit(EXIT_USAGE, f"sim-validate new: error: {message}\n")
-    # SIGTERM unwinds like Ctrl-C, so that temporary files are removed on the way out.
-    signal.signal(signal.SIGTERM, _terminate)
+    from mjcf.atomic import RunOutputError
+    from sim_validate import mujoco_warnings
+
     try:
-        if args.command == "run":
-            return run_command(args)
-        if args.command == "check":
-            return check_command(args)
-        if args.command == "annotate":
-            return _cmd_annotate(args)
-        if args.command == "sweep":
-            from sim_validate.sweep import command as sweep_command
-
-            return sweep_command(args)
-        if args.command == "bench":
-            from sim_validate.bench import command as bench_command
-
-            return bench_command(args)
-        from sim_validate.cli_new import command as new_command
-
-        return new_command(args)
+        # SIGTERM unwinds like Ctrl-C, so that temporary files are removed on the way out.
+        signal.signal(signal.SIGTERM, _terminate)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
+        code = _dispatch(args)
+    except RunOutputError as exc:
+        _error(str(exc))
+        return EXIT_OUTPUT
     except SimValidateError as exc:
-        print(bounded(f"sim-validate: error: {exc}"), file=sys.stderr)
+        _error(str(exc))
         return EXIT_USAGE
+    except OSError as exc:  # not wrapped by the writers: still one line, never a traceback
+        _error(f"{exc.strerror or exc}{f': {exc.filename!r}' if exc.filename else ''}")
+        return EXIT_OUTPUT
     except KeyboardInterrupt as exc:
         signum = exc.args[0] if exc.args else signal.SIGINT
         print("sim-validate: interrupted; outputs of finished models are intact", file=sys.stderr)
         return 128 + int(signum)
+    for warning in mujoco_warnings.take():
+        print(bounded(f"sim-validate: MuJoCo warned: {warning}"), file=sys.stderr)
+    return code
+
+
+def _error(message: str) -> None:
+    """The one line of a failed command: MuJoCo's compile errors end in "\nElement 'x',
+    line N" (joined here), and MuJoCo's warnings of this command are appended."""
+    from sim_validate import mujoco_warnings
+
+    one_line = "; ".join(part.strip() for part in message.splitlines() if part.strip())
+    text = bounded(f"sim-validate: error: {one_line}")
+    print(text + mujoco_warnings.suffix(mujoco_warnings.take()), file=sys.stderr)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return run_command(args)
+    if args.command == "check":
+        return check_command(args)
+    if args.command == "annotate":
+        return _cmd_annotate(args)
+    if args.command == "sweep":
+        from sim_validate.errors import UsageError
+        from sim_validate.sweep import command as sweep_command
+
+        if args.seed < 0:  # numpy's SeedSequence would raise a ValueError mid-sweep
+            raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+        return sweep_command(args)
+    if args.command == "bench":
+        from sim_validate.bench import command as bench_command
+
+        return bench_command(args)
+    from sim_validate.cli_new import command as new_command
+
+    return new_command(args)
 
 
 if __name__ == "__main__":

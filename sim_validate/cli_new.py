@@ -104,9 +104,12 @@ def command(args: argparse.Namespace) -> int:
         raise UsageError(f"'{out}' is a directory; give -o the model FILE to write in it")
     if out.exists() and not args.force:
         raise UsageError(f"'{out}' exists; choose another -o FILE or pass --force to overwrite it")
-    from mjcf.atomic import check_output_dir
+    from mjcf.atomic import check_output_dir, check_target
 
-    check_output_dir(out.parent)  # before building: a missing directory is a one-line error
+    # Before building: a missing directory, or a name that is not a regular file (a
+    # device, a FIFO, a symlink, /proc), is a one-line error and nothing is touched.
+    check_output_dir(out.parent)
+    check_target(out)
     new_model(args.kind, params, branch=branch, path=out)
     print(
         f"wrote {out}; check it with: sim-validate check {out}\n"

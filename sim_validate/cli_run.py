@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING
 
 from sim_validate.arguments import shown
 from sim_validate.errors import UsageError
-from sim_validate.outputs import OutputWriter
 from sim_validate.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -99,17 +98,13 @@ def run_command(args: argparse.Namespace) -> int:
         from mjcf.atomic import check_output_dir
 
         check_output_dir(args.write_baseline.parent)
-    writer = OutputWriter()  # forked before the harness imports MuJoCo: see outputs.py
-    try:
-        for t in args.models:
-            _file_or_name(t, command="run")
-        from sim_validate.runner import resolve, run_models
-    except BaseException:
-        writer.close(cancel=True)
-        raise
+    for t in args.models:
+        _file_or_name(t, command="run")
+    from sim_validate.runner import resolve, run_models
     from sim_validate.summary import summary_document, to_json_text
 
-    reports = run_models(resolve(args.models), scenario=scenario, out=args.out, writer=writer)
+    # The output workers are started by run_models once every input is checked.
+    reports = run_models(resolve(args.models), scenario=scenario, out=args.out)
     document = json.loads(to_json_text(summary_document(reports, scenario)))
     passed = all(r.passed for r in reports)
     comparison = compare(stored, document, source=str(args.baseline)) if stored else None
@@ -138,19 +133,14 @@ def run_command(args: argparse.Namespace) -> int:
 def check_command(args: argparse.Namespace) -> int:
     """`sim-validate check PATH.xml`: validate one model and say in words what is wrong."""
     scenario = _scenario(args)
-    writer = OutputWriter()  # forked before the harness imports MuJoCo: see outputs.py
-    try:
-        _file_or_name(args.model, command="check")
-        from sim_validate.runner import ModelRef, run_models
-        from sim_validate.summary import summary_document, to_json_text
-        from sim_validate.validate import model_name
-    except BaseException:
-        writer.close(cancel=True)
-        raise
+    _file_or_name(args.model, command="check")
+    from sim_validate.runner import ModelRef, run_models
+    from sim_validate.summary import summary_document, to_json_text
+    from sim_validate.validate import model_name
 
     path = Path(args.model)
     refs = [ModelRef(model_name(path), path)]
-    reports = run_models(refs, scenario=scenario, out=args.out, writer=writer)
+    reports = run_models(refs, scenario=scenario, out=args.out)
     passed = all(r.passed for r in reports)
     if args.json:
         sys.stdout.write(to_json_text(summary_document(reports, scenario)))

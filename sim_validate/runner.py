@@ -3,9 +3,11 @@
 Every model is checked (loaded, assembled, within the scenario's stroke) before the first
 one is simulated, so a bad input among several fails the run before anything is written.
 Each model's recording and plot are written by the output workers while the next model
-simulates (`sim_validate.outputs`); the summary is rewritten, in run order, as each
-model's files are complete, so an interrupted run leaves the finished models' results
-intact and readable, and the summary never names a file that is not.
+simulates (`sim_validate.outputs`), under temporary names; as each model's files are
+complete, in run order, this process renames them into place together with a summary that
+lists them. The folder rule (each run replaces the folder's earlier outputs, one run at a
+time) is `sim_validate.folder` and `sim_validate.lock`. An interrupted run lists exactly
+the models whose files are complete and removes its temporary files.
 """
 
 from __future__ import annotations
@@ -17,16 +19,38 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from mjcf.atomic import OutputError, check_output_dir
+from analytic.errors import SimValidateError
+from mjcf.atomic import (
+    OutputError,
+    RunOutputError,
+    check_output_dir,
+    check_target,
+    commit,
+    free_space_hint,
+    remove_stale_temps,
+)
 from mjcf.bundled import BUNDLED, bundled_path
 from sim_validate import pipeline
+from sim_validate.budget import check_budget
 from sim_validate.errors import UsageError
+from sim_validate.folder import (
+    SUMMARY,
+    remove_outputs,
+    signals_deferred,
+    stage_summary,
+    start_folder,
+    write_summary_of,
+)
 from sim_validate.found import Found
+from sim_validate.lock import folder_lock
 from sim_validate.outputs import OutputWriter, Pending
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject
-from sim_validate.summary import summary_document, write_summary
 from sim_validate.validate import ModelReport, model_name, prepare_file, report_of
+
+# Models whose traces a run holds at once: the one simulating and up to two whose files
+# the workers are writing (a committed model's traces are dropped).
+HELD_MODELS = 3
 
 
 @dataclass(frozen=True)
@@ -68,16 +92,18 @@ def run_models(
     writer: OutputWriter | None = None,
 ) -> list[ModelReport]:
     """Validate each model in turn; with `out`, write its outputs (through `writer`, made
-    here if not given, and closed here in every case) and the summary. Every model is
-    read once and checked first (prepare_file), so a bad one writes nothing at all; a
-    model of several chains gives a report per chain."""
-    progress: _Progress | None = None
+    here once every input is checked if not given, and closed here in every case) and the
+    summary, replacing the folder's earlier outputs (see `sim_validate.folder`). The
+    budget is checked first and every model read once and checked (prepare_file), so a
+    bad input writes nothing at all; a model of several chains gives a report per chain."""
     try:
         found = [
             prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
             for r in refs
         ]
         subjects = [(f, s) for f in found for s in f.subjects]
+        steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
+        check_budget(scenario, held=min(len(subjects), HELD_MODELS), timestep=min(steps or [0]))
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write
@@ -85,27 +111,45 @@ def run_models(
         with contextlib.suppress(OSError):  # an unusable path is diagnosed just below
             out.mkdir(parents=True, exist_ok=True)
         check_output_dir(out)
-        _check_targets(out, [s.name for _, s in subjects])
-        writer = writer or OutputWriter()
-        writer.warm_up()
-        progress = _Progress(out, scenario)
-        for f, subject in subjects:
-            report = _validate(subject, scenario, f)
-            pending = writer.submit(
-                out, report.name, report.traces, report.singular, report.to_json()
-            )
-            progress.add(report, pending)
-        return progress.wait()
+        names = [s.name for _, s in subjects]
+        _check_targets(out, names)
+        with folder_lock(out):
+            progress = _Progress(out, scenario, names)
+            try:
+                try:
+                    with signals_deferred():
+                        start_folder(out, scenario, names, progress.clear)
+                except (OutputError, OSError) as exc:
+                    changed = "" if progress.clear else f"; nothing in '{out}' was changed"
+                    raise RunOutputError(f"{exc}{changed}") from exc
+                writer = writer or OutputWriter()
+                writer.warm_up()
+                for f, subject in subjects:
+                    report = _validate(subject, scenario, f)
+                    pending = writer.submit(
+                        out, report.name, report.traces, report.singular, report.to_json()
+                    )
+                    progress.add(report, pending)
+                return progress.wait()
+            except BaseException as exc:
+                with contextlib.suppress(Exception):  # the first error is the one to report
+                    progress.abandon()
+                if writer is not None:
+                    writer.close(cancel=True)  # abandon what is being written
+                if isinstance(exc, OutputError | OSError) and not isinstance(exc, RunOutputError):
+                    raise RunOutputError(
+                        f"{exc}; the run stopped: '{out / SUMMARY}' lists the "
+                        f"{len(progress.committed)} model(s) whose files are complete"
+                    ) from exc
+                raise
+            finally:
+                if writer is not None:
+                    writer.close()
+                remove_stale_temps(out)
     except BaseException:
         if writer is not None:
-            writer.close(cancel=True)  # files being written are completed, the rest dropped
-        if progress is not None:
-            with contextlib.suppress(Exception):  # the first error is the one to report
-                progress.update()
+            writer.close(cancel=True)
         raise
-    finally:
-        if writer is not None:
-            writer.close()
 
 
 def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:
@@ -116,49 +160,100 @@ def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport
 
 
 def _check_targets(out: Path, names: Sequence[str]) -> None:
-    """OutputError before anything runs if an output's name is taken by a directory: the
-    recording and the plot of a model are written in parallel, so finding it when the
-    file is renamed into place would leave the model's other file behind."""
-    files = ["summary.json"] + [f"{n}{ext}" for n in names for ext in (".rrd", ".png")]
+    """OutputError before anything runs if an output's name is taken by anything but a
+    regular file (a directory, a device node, a FIFO, a symbolic link): the recording and
+    the plot of a model are written in parallel, so finding it when the file is renamed
+    into place would stop the run half-way."""
+    files = [SUMMARY] + [f"{n}{ext}" for n in names for ext in (".rrd", ".png")]
     for name in files:
-        if (out / name).is_dir():
-            raise OutputError(
-                f"cannot write '{out / name}': a directory has that name; remove it or "
-                "choose another output name"
-            )
+        check_target(out / name)
 
 
 class _Progress:
     """The models of a run whose outputs are being written, and the summary of those whose
-    outputs are all on disk: rewritten, in run order, as each completes. The summary never
-    names a file that is not complete, and all of it is written from this process."""
+    outputs are all in place: each model's two files are renamed into place together with
+    the summary that lists it, in run order, by this process only. The summary's
+    `unfinished` field names the run's models not listed yet."""
 
-    def __init__(self, out: Path, scenario: Scenario) -> None:
-        self.out, self.scenario = out, scenario
+    def __init__(self, out: Path, scenario: Scenario, names: Sequence[str]) -> None:
+        self.out, self.scenario, self.names = out, scenario, list(names)
         self.reports: list[ModelReport] = []
         self.pending: list[Pending] = []
-        self.finished = 0
+        self.committed: list[ModelReport] = []
+        # Names whose recordings and plots an interrupted run removes unless committed:
+        # this run's and those of the folder's earlier summary (filled by start_folder).
+        self.clear: list[str] = []
 
     def add(self, report: ModelReport, pending: Pending) -> None:
         self.reports.append(report)
         self.pending.append(pending)
         self.update()
 
-    def update(self) -> None:
-        done = self.finished
-        while done < len(self.pending) and self.pending[done].done():
-            done += 1
-        if done > self.finished:
-            self.finished = done
-            write_summary(self.out, summary_document(self.complete(), self.scenario))
+    def update(self, *, finished_only: bool = False) -> None:
+        """Commit, in run order, the models whose files are complete (`finished_only`:
+        only those written; otherwise also those whose worker died, written here now)."""
+        while len(self.committed) < len(self.pending):
+            p = self.pending[len(self.committed)]
+            if not (p.finished() if finished_only else p.done()):
+                return
+            self._commit(len(self.committed))
 
-    def complete(self) -> list[ModelReport]:
-        pairs = zip(self.reports[: self.finished], self.pending[: self.finished], strict=True)
-        return [dataclasses.replace(r, outputs=p.result()) for r, p in pairs]
+    def _commit(self, i: int) -> None:
+        p = self.pending[i]
+        try:
+            p.result()  # the files are complete under their temporary names (or raises)
+        except OutputError as exc:
+            message = str(exc)
+            for key, staged in p.staged.items():  # name the file the user asked for
+                message = message.replace(str(staged), str(p.final[key]))
+            raise OutputError(message) from exc
+        except SimValidateError:
+            raise
+        except Exception as exc:  # e.g. rerun's RuntimeError when its file sink fails
+            raise OutputError(
+                f"cannot write the outputs of {self.names[i]!r} in '{self.out}': "
+                f"{free_space_hint(self.out, exc)}"
+            ) from exc
+        outputs = {k: str(v) for k, v in p.final.items()}
+        # The traces are in the files now: dropping them keeps a run's memory flat in the
+        # number of models (sim_validate.budget counts at most HELD_MODELS).
+        report = dataclasses.replace(self.reports[i], outputs=outputs, traces=())
+        listed = [*self.committed, report]
+        summary = stage_summary(self.out, listed, self.scenario, self.names[i + 1 :])
+        # The two renames and the summary's are one step: a signal waits until it is done
+        # (a few ms), so an interrupted run never loses a model it has just listed.
+        with signals_deferred():
+            try:
+                for key, final in p.final.items():
+                    commit(p.staged[key], final)
+                commit(summary, self.out / SUMMARY)
+            except BaseException:
+                # A file renamed before the failure is under a final name, not yet listed:
+                # remove it, the summary still describes the folder.
+                for final in p.final.values():
+                    with contextlib.suppress(OSError):
+                        final.unlink()
+                raise
+            self.committed.append(report)
+        self.reports[i] = report
+
+    def abandon(self) -> None:
+        """After an interruption or an error: commit the models whose files are complete,
+        then list exactly those, with nothing unfinished (the runner removes the
+        temporary files of the rest)."""
+        with contextlib.suppress(Exception):
+            self.update(finished_only=True)
+        with signals_deferred():
+            done = {r.name for r in self.committed}
+            for name in self.clear:
+                if name not in done:
+                    remove_outputs(self.out, name)
+            write_summary_of(self.out, self.committed, self.scenario, [])
 
     def wait(self) -> list[ModelReport]:
-        """Wait for every output, updating the summary as each model completes."""
-        while self.finished < len(self.pending):
-            self.pending[self.finished].wait()
+        """Wait for every output, committing each model as it completes."""
+        while len(self.committed) < len(self.pending):
+            self.pending[len(self.committed)].wait()
             self.update()
-        return self.complete()
+        write_summary_of(self.out, self.committed, self.scenario, [])
+        return list(self.committed)

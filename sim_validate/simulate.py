@@ -19,6 +19,13 @@ import numpy as np
 
 from sim_validate.trace import FloatArray
 
+# Longest stretch stepped in one call into C [steps]. Python runs its signal handlers only
+# between calls, so this bounds how late a SIGINT / SIGTERM is honoured: 20,000 steps of
+# the bundled models take 0.07-0.1 s here (3.5-5 us per step), a model ten times heavier
+# still stays under a second. Trajectories of the default scenario (2,000 / 4,000 steps)
+# are one call, as before.
+CHUNK_STEPS = 20_000
+
 # A velocity no mechanism of this suite reaches (|qvel| in rad/s or m/s); past it the run
 # is treated as diverged even if MuJoCo has not yet produced a NaN.
 DIVERGED_QVEL = 1e4
@@ -73,14 +80,43 @@ def simulate_batch(
 ) -> list[Trajectory]:
     """Roll out each model under its control sequence (shape (nstep, nu)) from its
     initial pose. Models of one batch must share their sizes (one design family) and nstep;
-    `nthread` MjData run them in parallel, bit-identical to a single thread."""
+    `nthread` MjData run them in parallel, bit-identical to a single thread.
+
+    Trajectories longer than CHUNK_STEPS are stepped one model at a time in chunks of
+    CHUNK_STEPS, each chunk starting from the previous one's last state and solver
+    warmstart: bit-identical to one call (tests/test_interrupt.py checks it), and a signal
+    is honoured between chunks."""
     nq, nv = models[0].nq, models[0].nv
+    ctrl = np.stack([np.asarray(c, dtype=np.float64) for c in controls])
+    if ctrl.shape[1] > CHUNK_STEPS:
+        return [_chunked(m, c, nq, nv) for m, c in zip(models, ctrl, strict=True)]
     datas = _datas(models[0], max(1, min(nthread, len(models))))
     init = np.stack([initial_state(m, datas[0]) for m in models])
-    ctrl = np.stack([np.asarray(c, dtype=np.float64) for c in controls])
     state, sensordata = mujoco.rollout.rollout(list(models), datas, init, ctrl)
     states = np.concatenate([init[:, None, :], state], axis=1)
     return [_trajectory(s, sd, nq, nv) for s, sd in zip(states, sensordata, strict=True)]
+
+
+def _chunked(model: mujoco.MjModel, ctrl: FloatArray, nq: int, nv: int) -> Trajectory:
+    """One model's rollout in chunks of CHUNK_STEPS into preallocated arrays."""
+    (data,) = _datas(model, 1)
+    nstep = ctrl.shape[0]
+    init = initial_state(model, data)
+    states = np.empty((nstep + 1, init.size))
+    states[0] = init
+    sensordata = np.empty((nstep, model.nsensordata))
+    warmstart = np.zeros(nv)  # what a single rollout call starts from
+    for k in range(0, nstep, CHUNK_STEPS):
+        end = min(k + CHUNK_STEPS, nstep)
+        state, sd = mujoco.rollout.rollout(
+            model, data, states[k], ctrl[k:end], initial_warmstart=warmstart
+        )
+        states[k + 1 : end + 1] = state[0]
+        sensordata[k:end] = sd[0]
+        # The single data ends at the chunk's last step: its warmstart is the one the next
+        # step of an unbroken rollout would use.
+        warmstart = np.array(data.qacc_warmstart)
+    return _trajectory(states, sensordata, nq, nv)
 
 
 # MjData reused across rollouts: allocating one (its ~14 MB arena, then first-touch page

@@ -28,6 +28,7 @@ from analytic.errors import SimValidateError
 from mjcf.builder import build_spec
 from mjcf.kinds import make_chain
 from sim_validate import pipeline
+from sim_validate.budget import check_budget
 from sim_validate.designs import Design, check_request, draw_designs
 from sim_validate.errors import SweepError
 from sim_validate.scenario import Scenario
@@ -357,6 +358,7 @@ def command(args: Any) -> int:
 
     scenario = Scenario(duration=args.duration, timestep=args.dt)
     check_request(args.kind, args.n)
+    check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design")  # before any array
     quiet_mujoco()
     bar: Any = None
     if not args.json and sys.stdout.isatty() and sys.stderr.isatty():

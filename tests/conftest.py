@@ -43,15 +43,24 @@ def cli_env(tmp: Path) -> dict[str, str]:
     return env
 
 
-def popen_cli(args: Sequence[str | os.PathLike[str]], *, cwd: Path) -> subprocess.Popen[str]:
-    """Start `sim-validate ARGS` in `cwd` without waiting (for the interrupt tests)."""
+def popen_cli(
+    args: Sequence[str | os.PathLike[str]],
+    *,
+    cwd: Path,
+    new_session: bool = False,
+    env: dict[str, str] | None = None,
+) -> subprocess.Popen[str]:
+    """Start `sim-validate ARGS` in `cwd` without waiting (for the interrupt tests);
+    `new_session`: in a process group of its own (to signal the whole group); `env`:
+    variables added to cli_env."""
     return subprocess.Popen(
         [*CLI, *map(str, args)],
         cwd=cwd,
-        env=cli_env(cwd),
+        env={**cli_env(cwd), **(env or {})},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=new_session,
     )
 
 
@@ -214,20 +223,23 @@ def rerun_config(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     return env
 
 
-CheckOutputs = Callable[[Path], dict[str, list[Path]]]
+CheckOutputs = Callable[..., dict[str, list[Path]]]
 
 
 @pytest.fixture
 def check_outputs(rerun_config: dict[str, str]) -> CheckOutputs:
-    """`check_outputs(dir)`: assert every file under `dir` is a complete output (each .rrd
-    passes `rerun rrd verify`, each .json parses, each .png starts with the PNG
-    signature) and that no temporary file or anything else is left; returns the files by
-    suffix."""
+    """`check_outputs(dir, killed=False)`: assert every file under `dir` is a complete
+    output (each .rrd passes `rerun rrd verify`, each .json parses, each .png starts with
+    the PNG signature) and that no temporary file or anything else is left; returns the
+    files by suffix. `killed`: the run was SIGKILLed, so hidden files (its temporary
+    files and lock, which the next run removes) are allowed and skipped."""
 
-    def check(directory: Path) -> dict[str, list[Path]]:
+    def check(directory: Path, *, killed: bool = False) -> dict[str, list[Path]]:
         by_suffix: dict[str, list[Path]] = {".rrd": [], ".json": [], ".png": []}
         for p in sorted(directory.rglob("*")):
             assert p.is_file(), f"unexpected directory {p}"
+            if killed and p.name.startswith("."):
+                continue
             assert not p.name.startswith("."), f"temporary file left behind: {p}"
             assert p.suffix in by_suffix, f"unexpected file {p}"
             by_suffix[p.suffix].append(p)
@@ -289,3 +301,64 @@ def read_recording(path: str | os.PathLike[str]) -> dict[str, dict[str, list[obj
                     cols.setdefault(k, []).append(v)
         out[entity] = cols
     return out
+
+
+# --- runs interrupted from outside ----------------------------------------------------------
+
+# How often the interrupt tests look at a run's output folder [s].
+POLL = 0.005
+
+
+def children(pid: int) -> list[int]:
+    """Process ids whose parent is `pid` (read from /proc; Linux)."""
+    found = []
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat_file.read_text()
+        except OSError:
+            continue
+        # pid (comm) state ppid ...; comm may hold spaces and parentheses
+        fields = text[text.rindex(")") + 2 :].split()
+        if int(fields[1]) == pid:
+            found.append(int(stat_file.parent.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    """Whether process `pid` exists and is not a zombie."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return text[text.rindex(")") + 2] != "Z"
+
+
+def summary_names(out: Path) -> list[str] | None:
+    """The model names `OUT/summary.json` lists, or None without a readable summary."""
+    try:
+        doc = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return [m["name"] for m in doc["models"]]
+
+
+def wait_until(
+    ready: Callable[[], bool], proc: subprocess.Popen[str], what: str, timeout: float = CLI_TIMEOUT
+) -> None:
+    """Poll `ready()` until true; fail (killing `proc`) if the run ends or times out first."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            pytest.fail(f"the run ended (code {proc.returncode}) before {what}:\n{err}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"no {what} after {timeout} s")
+        time.sleep(POLL)
+
+
+def complete_models(files: dict[str, list[Path]]) -> set[str]:
+    """Names of the models with both files under their final names (check_outputs' result)."""
+    return {p.stem for p in files[".rrd"]} & {p.stem for p in files[".png"]}

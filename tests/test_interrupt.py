@@ -1,25 +1,38 @@
-"""Nothing lost: SIGTERM or SIGINT in the middle of `sim-validate run` leaves every output
-already written complete and readable, no partial file under a final name and no
-temporary file, and the run exits 128 + the signal number (143, 130).
+"""Nothing lost, nothing left: SIGTERM or SIGINT at any point of `sim-validate run` is
+honoured within a second, leaves every output under its final name complete, a
+`summary.json` listing exactly the models whose files are complete, no temporary file, and
+exits 128 + the signal number (143, 130). A killed worker is replaced; a killed run's
+workers end with it and its leftovers are removed by the next run in that folder; one run
+at a time writes a folder, and each run replaces the folder's earlier outputs.
 
-The run validates every bundled model and a copy of each (so that it is still simulating
+Most runs validate every bundled model and a copy of each (so that it is still simulating
 when the first model's outputs are complete: outputs are written in parallel with the
-simulation) into a temporary --out; the signal comes when the first file of a chosen kind
-appears under its final name: the first model's recording (its plot and the summary are
-being written or about to be) or the first summary (the first model is complete, later
-ones are simulating).
+simulation) into a temporary --out.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
-from conftest import CLI_TIMEOUT, CheckOutputs, bundled_names, popen_cli
+from conftest import (
+    FAST,
+    CheckOutputs,
+    RunCli,
+    alive,
+    bundled_names,
+    children,
+    complete_models,
+    popen_cli,
+    summary_names,
+    wait_until,
+)
 
 from mjcf.bundled import bundled_path
 
@@ -27,70 +40,243 @@ from mjcf.bundled import bundled_path
 # (they are written in parallel): ~0.3 s of simulation per model here, against ~1.5 s until
 # the first recording and plot are on disk (rerun and matplotlib imports included).
 DURATION = ("--duration", "4.0")
-POLL = 0.005  # [s]
+# Longest time from a signal to the end of the process [s] (issue 13: "within a second").
+# Measured here: 0.1-0.4 s, process teardown included.
+HONOURED_WITHIN = 1.0
+# A single trajectory of 300,000 steps (~1-1.5 s of stepping per run, in chunks).
+LONG = ("--duration", "300")
 
 
-def _wait_for(path: Path, proc: subprocess.Popen[str], timeout: float = CLI_TIMEOUT) -> None:
-    deadline = time.monotonic() + timeout
-    while not path.exists():
-        if proc.poll() is not None:
-            _, err = proc.communicate()
-            pytest.fail(f"the run ended (code {proc.returncode}) before {path.name}:\n{err}")
-        if time.monotonic() > deadline:
-            proc.kill()
-            pytest.fail(f"no {path.name} after {timeout} s")
-        time.sleep(POLL)
-
-
-@pytest.mark.parametrize(
-    ("signum", "trigger"),
-    [
-        (signal.SIGTERM, "summary.json"),
-        (signal.SIGTERM, "{first}.rrd"),
-        (signal.SIGINT, "summary.json"),
-    ],
-    ids=["SIGTERM-between-models", "SIGTERM-while-writing-outputs", "SIGINT-between-models"],
-)
-@pytest.mark.slow
-def test_interrupted_run_leaves_only_complete_outputs(
-    tmp_path: Path, signum: signal.Signals, trigger: str, check_outputs: CheckOutputs
-) -> None:
+def _models(tmp_path: Path) -> tuple[list[str | Path], tuple[str, ...]]:
+    """Arguments naming every bundled model and a copy of each, and the names they get."""
     bundled = bundled_names()
-    assert len(bundled) >= 2
-    copies = []
+    copies: list[str | Path] = []
     for name in bundled:
         copy = tmp_path / f"copy_of_{name.replace('-', '_')}.xml"
         copy.write_text(bundled_path(name).read_text())
         copies.append(copy)
-    names = (*bundled, *(f"copy-of-{n}" for n in bundled))
-    out = tmp_path / "out"
-    proc = popen_cli(["run", *bundled, *copies, "--out", out, *DURATION], cwd=tmp_path)
-    _wait_for(out / trigger.format(first=names[0]), proc)
-    assert proc.poll() is None, "the run finished before it could be interrupted"
-    proc.send_signal(signum)
+    return [*bundled, *copies], (*bundled, *(f"copy-of-{n}" for n in bundled))
+
+
+def _stop(proc: subprocess.Popen[str], signum: int, *, group: bool = False) -> tuple[str, float]:
+    """Send `signum` (to the run's process group with `group`); stderr and the seconds
+    until the process ended."""
+    t0 = time.monotonic()
+    if group:
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
     try:
         _, err = proc.communicate(timeout=60)
     except subprocess.TimeoutExpired:
         proc.kill()
         pytest.fail("the run did not stop within 60 s of the signal")
+    return err, time.monotonic() - t0
+
+
+def _consistent(out: Path, files: dict[str, list[Path]], names: tuple[str, ...]) -> list[str]:
+    """Assert that the summary lists exactly the complete models, in run order, each with
+    its files; returns the listed names."""
+    listed = summary_names(out)
+    assert listed is not None, "no readable summary.json"
+    assert set(listed) == complete_models(files), (listed, files)
+    assert listed == list(names[: len(listed)])
+    doc = json.loads((out / "summary.json").read_text())
+    for m in doc["models"]:
+        assert Path(m["outputs"]["recording"]).is_file()
+        assert Path(m["outputs"]["plot"]).is_file()
+    return listed
+
+
+# When to interrupt: a predicate on the output folder, given the run's model names.
+TRIGGERS = {
+    "simulating-first-model": lambda out, names: summary_names(out) == [],
+    "first-model-listed": lambda out, names: bool(summary_names(out)),
+    "first-recording-in-place": lambda out, names: (out / f"{names[0]}.rrd").exists(),
+    "half-the-models-listed": lambda out, names: len(summary_names(out) or []) >= len(names) // 2,
+}
+
+
+@pytest.mark.parametrize(
+    ("signum", "trigger", "group"),
+    [
+        (signal.SIGTERM, "simulating-first-model", False),
+        (signal.SIGTERM, "first-model-listed", False),
+        (signal.SIGTERM, "first-recording-in-place", False),
+        (signal.SIGINT, "first-model-listed", False),
+        (signal.SIGINT, "half-the-models-listed", False),
+        (signal.SIGTERM, "first-model-listed", True),
+        (signal.SIGINT, "simulating-first-model", True),
+    ],
+    ids=lambda v: v.name if isinstance(v, signal.Signals) else ("group" if v is True else v),
+)
+@pytest.mark.slow
+def test_interrupted_run_leaves_only_complete_outputs(
+    tmp_path: Path, signum: signal.Signals, trigger: str, group: bool, check_outputs: CheckOutputs
+) -> None:
+    args, names = _models(tmp_path)
+    out = tmp_path / "out"
+    proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path, new_session=group)
+    ready = TRIGGERS[trigger]
+    wait_until(lambda: ready(out, names), proc, trigger)
+    assert proc.poll() is None, "the run finished before it could be interrupted"
+    err, took = _stop(proc, signum, group=group)
 
     assert "Traceback" not in err, err
+    assert "Exception ignored" not in err, err
     assert proc.returncode == 128 + signum, err
     assert "interrupted" in err
+    assert took < HONOURED_WITHIN, f"the run took {took:.2f} s to honour the signal"
 
+    files = check_outputs(out)  # complete files only, no temporary file, no lock
+    listed = _consistent(out, files, names)
+    assert len(listed) < len(names), "the run should have been interrupted before the last"
+    if trigger != "simulating-first-model":
+        assert names[0] in listed, "the first model's complete outputs must survive"
+    assert "unfinished" not in json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.slow
+def test_sigterm_during_a_long_simulation_is_honoured_within_a_second(
+    tmp_path: Path, check_outputs: CheckOutputs
+) -> None:
+    out = tmp_path / "out"
+    proc = popen_cli(["run", "four-bar", "--out", out, *LONG], cwd=tmp_path)
+    wait_until(lambda: summary_names(out) == [], proc, "the start of the simulation")
+    time.sleep(0.5)  # well inside the first 300,000-step trajectory
+    err, took = _stop(proc, signal.SIGTERM)
+    assert proc.returncode == 143, err
+    assert took < HONOURED_WITHIN, f"SIGTERM took {took:.2f} s to be honoured"
     files = check_outputs(out)
-    # A model is complete when both of its files are on disk (they are written in parallel,
-    # so an interrupted run can leave one without the other: each complete and valid).
-    complete = {p.stem for p in files[".rrd"]} & {p.stem for p in files[".png"]}
-    assert names[0] in complete
-    assert complete < set(names), "the run should have been interrupted before the last model"
-    if files[".json"]:
-        summary = json.loads((out / "summary.json").read_text())
-        finished = [m["name"] for m in summary["models"]]
-        assert finished == list(names[: len(finished)])
-        for m in summary["models"]:
-            # A model in the summary has all of its outputs on disk.
-            assert Path(m["outputs"]["recording"]).is_file()
-            assert Path(m["outputs"]["plot"]).is_file()
-    if trigger == "summary.json":
-        assert files[".json"], "the summary written after the first model must survive"
+    assert summary_names(out) == [] and not files[".rrd"] and not files[".png"]
+
+
+def test_chunked_rollout_is_bit_identical_to_one_call(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rollout split into chunks (so that a signal is honoured between them) gives the
+    same bits as one call, for every bundled model; without the warmstart carried over it
+    would not (checked below, so the comparison can fail)."""
+    import mujoco
+
+    from sim_validate import simulate
+
+    nstep = 2_500  # three chunks of 1,000
+    differs_without_warmstart = False
+    for name in bundled_names():
+        model = mujoco.MjModel.from_xml_path(str(bundled_path(name)))
+        # Every actuator driven smoothly from where it stands a third of the way towards
+        # the far end of its range and back: the mechanism moves through the whole run.
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        start = np.array(data.actuator_length)
+        lo, hi = model.actuator_ctrlrange.T
+        far = np.where(hi - start >= start - lo, hi, lo)
+        wave = 0.5 * (1 - np.cos(2 * np.pi * np.arange(nstep) / nstep))
+        ctrl = start + (far - start) / 3 * wave[:, None]
+        whole = simulate.simulate(model, ctrl)
+        monkeypatch.setattr(simulate, "CHUNK_STEPS", 1000)
+        chunked = simulate.simulate(model, ctrl)
+        monkeypatch.undo()
+        for field in ("time", "qpos", "qvel", "sensordata"):
+            assert np.array_equal(getattr(whole, field), getattr(chunked, field)), (name, field)
+        # The same chunks from a zero warmstart.
+        data = mujoco.MjData(model)
+        state = simulate.initial_state(model, data)
+        qpos = []
+        for k in range(0, ctrl.shape[0], 1000):
+            s, _ = mujoco.rollout.rollout(model, data, state, ctrl[k : k + 1000])
+            state = s[0, -1]
+            qpos.append(s[0, :, 1 : 1 + model.nq])
+        differs_without_warmstart |= not np.array_equal(np.concatenate(qpos), whole.qpos[1:])
+        assert np.ptp(whole.qpos, axis=0).max() > 1e-2, f"{name} hardly moved"
+    assert differs_without_warmstart, "the comparison cannot tell a broken chunking apart"
+
+
+@pytest.mark.slow
+def test_killed_run_takes_its_workers_with_it_and_the_next_run_cleans_up(
+    tmp_path: Path, check_outputs: CheckOutputs, run_cli: RunCli
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = out / ".four-bar.tmp-0badcafe.rrd"  # as a SIGKILL mid-write leaves one
+    stale.write_bytes(b"")
+    args, names = _models(tmp_path)
+    proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path)
+    wait_until(lambda: bool(summary_names(out)), proc, "the first model listed")
+    workers = children(proc.pid)
+    assert len(workers) == 2, workers
+    proc.kill()
+    proc.communicate()
+    deadline = time.monotonic() + HONOURED_WITHIN
+    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not any(alive(w) for w in workers), "the workers outlived their killed parent"
+    _consistent(out, check_outputs(out, killed=True), names)
+
+    r = run_cli("run", "four-bar", "--out", out, *FAST, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    files = check_outputs(out)  # strict: no temporary file, no lock left
+    assert summary_names(out) == ["four-bar"]
+    assert {p.name for p in out.iterdir()} == {"summary.json", "four-bar.rrd", "four-bar.png"}
+    assert complete_models(files) == {"four-bar"}
+
+
+@pytest.mark.parametrize("which", ["recording", "both"])
+@pytest.mark.slow
+def test_a_killed_worker_is_replaced_and_the_run_completes(
+    tmp_path: Path, which: str, check_outputs: CheckOutputs
+) -> None:
+    args, names = _models(tmp_path)
+    out = tmp_path / "out"
+    proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path)
+    wait_until(lambda: len(children(proc.pid)) == 2, proc, "the workers")
+    workers = sorted(children(proc.pid))  # the recording worker is forked first
+    assert len(workers) == 2, workers
+    for pid in workers[:1] if which == "recording" else workers:
+        os.kill(pid, signal.SIGKILL)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("the run hung after its worker was killed")
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err, err
+    files = check_outputs(out)
+    assert _consistent(out, files, names) == list(names)
+
+
+@pytest.mark.slow
+def test_one_run_at_a_time_per_output_folder(tmp_path: Path, run_cli: RunCli) -> None:
+    out = tmp_path / "out"
+    proc = popen_cli(["run", "four-bar", "--out", out, *LONG], cwd=tmp_path)
+    try:
+        wait_until(lambda: summary_names(out) == [], proc, "the first run's start")
+        r = run_cli("run", "slider-crank", "--out", out, *FAST, cwd=tmp_path)
+        assert r.returncode == 2, r.stderr
+        assert "being written by another sim-validate run" in r.stderr
+        assert f"pid {proc.pid}" in r.stderr
+        assert "Traceback" not in r.stderr
+        assert summary_names(out) == [], "the refused run touched the folder"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=60)
+
+
+@pytest.mark.slow
+def test_each_run_replaces_the_folders_earlier_outputs(
+    tmp_path: Path, run_cli: RunCli, check_outputs: CheckOutputs
+) -> None:
+    """issue 14: `check` and `run NAME` into a folder holding every model's outputs leave a
+    folder the summary describes exactly; files the suite did not write stay."""
+    out = tmp_path / "out"
+    r = run_cli("run", "--out", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert summary_names(out) == list(bundled_names())
+    mine = tmp_path / "my_crank.xml"
+    mine.write_text(bundled_path("cylinder-crank").read_text())
+    r = run_cli("check", mine, "--out", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert f"wrote {out / 'summary.json'}" in r.stdout
+    files = check_outputs(out)
+    assert summary_names(out) == ["my-crank"]
+    assert complete_models(files) == {"my-crank"}
+    assert {p.name for p in out.iterdir()} == {"summary.json", "my-crank.rrd", "my-crank.png"}

@@ -32,9 +32,9 @@ def test_run_writes_every_output_and_the_summary_names_them(tmp_path: Path) -> N
 
 def test_a_dead_worker_loses_no_output(tmp_path: Path) -> None:
     writer = OutputWriter()
-    for pool in (writer._rrd, writer._png):
-        pool.submit(int).result()  # the worker is up
-        for pid in list(pool._processes):  # type: ignore[union-attr]
+    for worker in (writer._rrd, writer._png):
+        worker.pool.submit(int).result()  # the worker is up
+        for pid in list(worker.pool._processes):  # type: ignore[union-attr]
             os.kill(pid, signal.SIGKILL)
     reports = run_models(_refs(), scenario=SHORT, out=tmp_path, writer=writer)
     for report in reports:
