@@ -289,11 +289,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from mjcf.atomic import RunOutputError
     from sim_validate import mujoco_warnings
 
+    mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
     try:
         # SIGTERM unwinds like Ctrl-C, so that temporary files are removed on the way out.
         signal.signal(signal.SIGTERM, _terminate)
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
         code = _dispatch(args)
     except RunOutputError as exc:
         _error(str(exc))
@@ -304,8 +304,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # not wrapped by the writers: still one line, never a traceback
         _error(f"{exc.strerror or exc}{f': {exc.filename!r}' if exc.filename else ''}")
         return EXIT_OUTPUT
-    except KeyboardInterrupt as exc:
-        signum = exc.args[0] if exc.args else signal.SIGINT
+    except (KeyboardInterrupt, ImportError) as exc:
+        # An interrupt inside a C extension's import surfaces as ImportError("initialization
+        # failed") caused by the KeyboardInterrupt (seen: SIGINT during `import mujoco`).
+        cause = exc if isinstance(exc, KeyboardInterrupt) else exc.__cause__ or exc.__context__
+        if not isinstance(cause, KeyboardInterrupt):
+            raise
+        signum = cause.args[0] if cause.args else signal.SIGINT
         print("sim-validate: interrupted; outputs of finished models are intact", file=sys.stderr)
         return 128 + int(signum)
     for warning in mujoco_warnings.take():
