@@ -132,10 +132,12 @@ def run_models(
                     progress.add(report, pending)
                 return progress.wait()
             except BaseException as exc:
-                with contextlib.suppress(Exception):  # the first error is the one to report
-                    progress.abandon()
-                if writer is not None:
-                    writer.close(cancel=True)  # abandon what is being written
+                # A second Ctrl-C must not cut the clean-up short (it takes milliseconds).
+                with signals_deferred():
+                    with contextlib.suppress(Exception):  # the first error is the one to report
+                        progress.abandon()
+                    if writer is not None:
+                        writer.close(cancel=True)  # abandon what is being written
                 if isinstance(exc, OutputError | OSError) and not isinstance(exc, RunOutputError):
                     raise RunOutputError(
                         f"{exc}; the run stopped: '{out / SUMMARY}' lists the "
@@ -143,9 +145,11 @@ def run_models(
                     ) from exc
                 raise
             finally:
-                if writer is not None:
-                    writer.close()
-                remove_stale_temps(out)
+                try:
+                    if writer is not None:
+                        writer.close()
+                finally:
+                    remove_stale_temps(out)
     except BaseException:
         if writer is not None:
             writer.close(cancel=True)
