@@ -166,6 +166,11 @@ def check_output_dir(directory: str | os.PathLike[str]) -> Path:
     """
     d = Path(directory)
     shown = str(d) or "."
+    if not d.exists() and d.is_symlink():
+        raise OutputError(
+            f"output directory '{shown}' is a symbolic link to '{os.readlink(d)}', which does "
+            "not exist; create that directory or choose another output directory"
+        )
     if not d.exists():
         blocker = next((p for p in d.parents if p.exists() and not p.is_dir()), None)
         if blocker is not None:

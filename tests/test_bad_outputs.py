@@ -182,6 +182,17 @@ def test_new_never_replaces_a_special_file(
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
+def test_run_into_a_dangling_symlink(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "out").symlink_to("gone")
+    monkeypatch.chdir(tmp_path)
+    r = run_main(["run", "four-bar", "--out", "out", *FAST], capfd)
+    _check(r.returncode, r.stderr, 2, ("'out' is a symbolic link to 'gone'", "create that"))
+    assert "mkdir" not in r.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["out"] and (tmp_path / "out").is_symlink()
+
+
 @pytest.mark.parametrize("kind", ["fifo", "device", "dangling-symlink"])
 def test_run_never_replaces_a_special_file(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str], kind: str
