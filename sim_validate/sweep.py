@@ -297,14 +297,22 @@ def run_sweep(
             # At most 2 chunks in flight per worker: the designs are drawn lazily and
             # results reduced as they arrive, so memory does not grow with n.
             pending: set[Future[list[DesignResult]]] = set()
-            for c in chunks:
-                pending.add(pool.submit(_evaluate_chunk, c, scenario, 1))
-                if len(pending) >= 2 * jobs:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        take(f.result())
-            for f in pending:
-                take(f.result())
+            try:
+                for c in chunks:
+                    pending.add(pool.submit(_evaluate_chunk, c, scenario, 1))
+                    if len(pending) >= 2 * jobs:
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for f in finished:
+                            take(f.result())
+                for f in pending:
+                    take(f.result())
+            except BaseException:
+                # An interrupt does not wait for the chunks in flight (~0.2-1 s each): a
+                # sweep writes nothing, so its workers can simply end.
+                for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                    proc.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     summary.wall = time.perf_counter() - start
     return summary
 
