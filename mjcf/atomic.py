@@ -54,11 +54,19 @@ class RunOutputError(OutputError):
 
 # Trees of kernel interfaces and device nodes: a file written there is not an output.
 _SPECIAL_TREES = ("/proc", "/sys", "/dev")
+# Ordinary file systems mounted under those trees (POSIX shared memory is a plain tmpfs).
+_ORDINARY_UNDER_SPECIAL = ("/dev/shm",)
+
+
+def _under(real: str, tree: str) -> bool:
+    return real == tree or real.startswith(tree + "/")
 
 
 def _special_tree(directory: Path) -> str | None:
     real = os.path.realpath(directory)
-    return next((t for t in _SPECIAL_TREES if real == t or real.startswith(t + "/")), None)
+    if any(_under(real, t) for t in _ORDINARY_UNDER_SPECIAL):
+        return None
+    return next((t for t in _SPECIAL_TREES if _under(real, t)), None)
 
 
 def _read_only(directory: Path) -> bool:

@@ -182,6 +182,20 @@ def test_new_never_replaces_a_special_file(
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
+def test_dev_shm_is_an_ordinary_output_directory(tmp_path: Path, run_cli: RunCli) -> None:
+    """/dev is refused, but /dev/shm (a tmpfs) holds files like any directory."""
+    shm = Path("/dev/shm")
+    if not shm.is_dir():
+        pytest.skip("no /dev/shm here")
+    target = shm / f"sim-validate-test-{os.getpid()}.xml"
+    try:
+        r = run_cli(*NEW, "-o", target)
+        assert r.returncode == 0, r.stderr
+        assert target.is_file()
+    finally:
+        target.unlink(missing_ok=True)
+
+
 def test_run_into_a_dangling_symlink(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
 ) -> None:
