@@ -10,6 +10,11 @@ importing MuJoCo.
 
 from __future__ import annotations
 
+from sim_validate import startup
+
+if startup.is_command():  # before the imports below: see sim_validate.startup
+    startup.prepare_command()
+
 from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any

@@ -14,26 +14,9 @@ read strictly (`sim_validate.arguments`).
 
 from __future__ import annotations
 
-import os
+import argparse
 import signal
 import sys
-
-
-def _exit_now(signum: int, frame: object) -> None:
-    # Until main() is ready nothing has been written: end at once, with the exit code a
-    # signal handled later gives, and no KeyboardInterrupt traceback from an import.
-    os._exit(128 + signum)
-
-
-if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "sim-validate":
-    signal.signal(signal.SIGINT, _exit_now)
-    signal.signal(signal.SIGTERM, _exit_now)
-    # The command never renders: without this, `import mujoco` imports glfw, which probes
-    # its library in a child `python -c` process (~45 ms; killed with its parent, that
-    # child printed a BrokenPipeError traceback on the command's stderr).
-    os.environ.setdefault("MUJOCO_GL", "disable")
-
-import argparse
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
