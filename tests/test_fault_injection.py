@@ -42,8 +42,10 @@ ROUNDS = 20  # strikes that land while the run is alive
 MODELS = ("four-bar", "slider-crank", "cylinder-crank")
 SCENARIO = ("--duration", "0.5")
 # A run of MODELS takes ~1.5-2.5 s here (process start, checks, simulation, outputs):
-# strikes fall anywhere from the first checks to the last rename.
-STRIKE_WINDOW = (0.05, 2.0)  # [s]
+# strikes fall anywhere from the first line of the suite (sim_validate.startup) to the
+# last rename. Not earlier: Python's own start-up (the first ~20-40 ms, before any line
+# of the suite runs) prints a KeyboardInterrupt traceback of its own.
+STRIKE_WINDOW = (0.1, 2.0)  # [s]
 HONOURED_WITHIN = 1.0  # [s], as tests/test_interrupt.py
 # A run that completes exits 0 or 1 (at 0.5 s the cylinder crank's dead-centre verdict
 # fails: the crank does not reach its dead centre; the verdicts do not matter here).
