@@ -280,3 +280,23 @@ def test_each_run_replaces_the_folders_earlier_outputs(
     assert summary_names(out) == ["my-crank"]
     assert complete_models(files) == {"my-crank"}
     assert {p.name for p in out.iterdir()} == {"summary.json", "my-crank.rrd", "my-crank.png"}
+
+
+# A sweep's workers are ended on an interrupt (nothing is written); measured 0.83-1.04 s
+# from SIGTERM to exit at a load average of ~14 (1.0-1.45 s when it waited for the chunks
+# in flight). Bounded loosely here: the figure is the interpreter's and the pool's teardown.
+SWEEP_HONOURED_WITHIN = 3.0  # [s]
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_sweep_and_its_workers(tmp_path: Path) -> None:
+    proc = popen_cli(["sweep", "cylinder-crank", "--n", "400", "--seed", "1"], cwd=tmp_path)
+    wait_until(lambda: len(children(proc.pid)) >= 2, proc, "the sweep's workers")
+    time.sleep(1.0)
+    workers = children(proc.pid)
+    err, took = _stop(proc, signal.SIGTERM)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err, err
+    assert took < SWEEP_HONOURED_WITHIN, f"the sweep took {took:.2f} s to stop"
+    assert not any(alive(w) for w in workers), "the sweep's workers outlived it"
+    assert not [p for p in tmp_path.iterdir() if p.name != "xdg"], "a sweep writes nothing"
