@@ -47,6 +47,7 @@ FULL_DISK_PATIENCE = 2.0
 # then replaced by in-process writing within this time; waits are otherwise idle.
 POLL = 0.1
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_FORK_BLOCKED = {signal.SIGINT, signal.SIGTERM}
 
 
 def _worker_init(parent: int) -> None:
@@ -55,6 +56,9 @@ def _worker_init(parent: int) -> None:
     # main process removes what a terminated worker leaves).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # Forked with both blocked (_Worker): a group Ctrl-C right after the fork raised a
+    # KeyboardInterrupt inside the child's at-fork hooks; pending ones now meet SIG_IGN.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _FORK_BLOCKED)
     # rerun logs a failing file sink (a full disk) on stderr by itself; the run reports
     # it in its own words instead (runner), so rerun's logger is off before its import.
     os.environ.setdefault("RUST_LOG", "off")
@@ -105,7 +109,14 @@ class _Worker:
 
     def __init__(self, ctx: Any) -> None:
         self.pool = ProcessPoolExecutor(1, ctx, _worker_init, (os.getpid(),))
-        self.pool.submit(int)  # start the process now (a pool forks lazily)
+        # Start the process now (a pool forks lazily), with SIGINT and SIGTERM blocked
+        # until _worker_init has set the worker's own handlers; the pool's manager thread,
+        # started here too, keeps them blocked (signals go to the main thread).
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _FORK_BLOCKED)
+        try:
+            self.pool.submit(int)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
     def _processes(self) -> list[Any]:
         return list((getattr(self.pool, "_processes", None) or {}).values())
