@@ -15,6 +15,7 @@ read strictly (`sim_validate.arguments`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 from collections.abc import Sequence
@@ -298,11 +299,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not isinstance(cause, KeyboardInterrupt):
             raise
         signum = cause.args[0] if cause.args else signal.SIGINT
+        _forget_unhandled_interrupt()
         print("sim-validate: interrupted; outputs of finished models are intact", file=sys.stderr)
         return 128 + int(signum)
     for warning in mujoco_warnings.take():
         print(bounded(f"sim-validate: MuJoCo warned: {warning}"), file=sys.stderr)
     return code
+
+
+def _forget_unhandled_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" flag. An interrupt that lands inside a
+    C extension's own PyRun_* call during an import (numpy, MuJoCo) sets it, and at exit
+    CPython then kills the process with SIGINT (exit -2) whatever main returned: seen in 3
+    of 75 runs SIGTERMed 0.12-0.26 s after start. A successful PyRun_SimpleString resets
+    it; the interrupt itself has been handled (caught, cleaned up, reported) by then."""
+    import ctypes
+
+    with contextlib.suppress(AttributeError, OSError):
+        ctypes.pythonapi.PyRun_SimpleString(b"pass")
 
 
 def _error(message: str) -> None:
