@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -253,7 +255,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Where an exception raised by a signal handler is printed ("Exception ignored in ...") and
+# swallowed instead of unwinding the run: a weakref callback or a finaliser that the garbage
+# collector happened to be running (seen: WeakSet._remove, fault-injection seed 629927).
+_SWALLOWING_FILES = ("_weakrefset.py", "weakref.py")
+
+
 def _terminate(signum: int, frame: FrameType | None) -> None:
+    """SIGINT and SIGTERM unwind like Ctrl-C (KeyboardInterrupt(signum)), so that temporary
+    files are removed on the way out; landing in code that would swallow the exception,
+    the signal is delivered again 10 ms later instead."""
+    code = frame.f_code if frame is not None else None
+    if code is not None and (
+        code.co_name == "__del__" or code.co_filename.endswith(_SWALLOWING_FILES)
+    ):
+        timer = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+        return
     raise KeyboardInterrupt(signum)
 
 
@@ -281,7 +300,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # SIGTERM unwinds like Ctrl-C, so that temporary files are removed on the way out.
         signal.signal(signal.SIGTERM, _terminate)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, _terminate)
         code = _dispatch(args)
     except RunOutputError as exc:
         _error(str(exc))
