@@ -31,6 +31,7 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import ParameterError
+from mjcf.assembly import COLOURS, DENSITY, Assembly
 from mjcf.atomic import write_text
 from mjcf.constraints import effective_inertia
 from mjcf.custom_fields import write_metadata
@@ -38,7 +39,6 @@ from mjcf.errors import ModelCompileError
 from mjcf.kinds import kind_record, make_chain, record_of
 from mjcf.metadata import ModelMetadata
 from mjcf.strokes import default_stroke
-from mjcf.topologies import COLOURS, DENSITY, Assembly
 from mjcf.xml_writer import to_xml
 
 # --- simulation settings -----------------------------------------------------------
