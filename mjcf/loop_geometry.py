@@ -27,7 +27,7 @@ from analytic.series import SECOND_PREFIX as OUT
 from analytic.slider_crank import SliderCrank
 from mjcf.constraints import FloatArray
 from mjcf.kinds import KINDS, make_chain
-from mjcf.measure import nearest_branch, plane_basis
+from mjcf.measure import cylinder_crank_parameters, nearest_branch, plane_basis
 from mjcf.tree import Cycle
 
 # A guide link whose four-bar pin lies off the line from its pivot to its cylinder pin by
@@ -184,18 +184,11 @@ def _cylinder_crank_measure(cycle: Cycle, plane: Plane, model: mujoco.MjModel) -
     r, pp = plane.p(r_pin.after), plane.p(p_pin.before)
     q_crank, q_piston = plane.p(q_pin.before), plane.p(q_pin.after)
     u = plane.p(s_pin.axis)
-    u = u / np.linalg.norm(u)
-    u = -u if float((q_piston - pp) @ u) < 0 else u
-    m = np.array([u[1], -u[0]])
-    params = {
-        "l1": float(np.linalg.norm(pp - r)),
-        "l2": float(np.linalg.norm(q_crank - r)),
-        "e": float((q_piston - pp) @ m),
-    }
+    params, s, u = cylinder_crank_parameters(r, pp, q_crank, q_piston, u / np.linalg.norm(u))
     child = cycle.link_of(int(model.jnt_bodyid[s_pin.joint]))
     along = 1 if float(plane.world(u) @ s_pin.axis) > 0 else -1
     sign = along if child == 1 else -along
-    return params, float((q_piston - pp) @ u), r, _angle(pp - r), sign, q_crank
+    return params, s, r, _angle(pp - r), sign, q_crank
 
 
 def series_kind() -> str:

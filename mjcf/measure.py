@@ -173,7 +173,16 @@ def measure_cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
     (Q on the piston), u the slide axis, m = u turned by -90 deg (analytic.cylinder_crank)."""
     r, pp = p.anchor("theta2"), p.anchor("theta4")
     q_crank, q_piston = p.site("Q", on="theta2"), p.site("Q", on="s")
-    u = p.axis("s")
+    params, s, _ = cylinder_crank_parameters(r, pp, q_crank, q_piston, p.axis("s"))
+    return params, s, r, _angle(pp - r)
+
+
+def cylinder_crank_parameters(
+    r: FloatArray, pp: FloatArray, q_crank: FloatArray, q_piston: FloatArray, u: FloatArray
+) -> tuple[dict[str, float], float, FloatArray]:
+    """(l1, l2, e), the throw s and the oriented slide direction from the plane points:
+    crank pivot R, cylinder pivot P, the pin Q on the crank and on the piston, the slide's
+    unit direction u (also `mjcf.loop_geometry`'s measurement of a recognised chain)."""
     # The throw s >= 0 runs from P's side towards Q: the axis as written may point either
     # way (a slide on the barrel instead of the rod, or axis reversed), u is oriented.
     u = -u if float((q_piston - pp) @ u) < 0 else u
@@ -183,7 +192,7 @@ def measure_cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
         "l2": float(np.linalg.norm(q_crank - r)),
         "e": float((q_piston - pp) @ m),
     }
-    return params, float((q_piston - pp) @ u), r, _angle(pp - r)
+    return params, float((q_piston - pp) @ u), u
 
 
 def measure_four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) -> Measured:
