@@ -142,6 +142,46 @@ def _log10(v: FloatArray) -> FloatArray:
         return np.maximum(np.log10(np.abs(v)), LOG_FLOOR)
 
 
+class _Sender:
+    """Sends one scenario's columns to a recording on one timeline, counting the values."""
+
+    def __init__(self, rec: Any, time_s: FloatArray) -> None:  # rec: rr.RecordingStream
+        import rerun as rr
+
+        self.rec = rec
+        self.time = time_s
+        self.index = [rr.TimeColumn(TIMELINE, duration=time_s)]
+        self.values = 0
+
+    def scalars(self, entity: str, data: FloatArray, *, width: int = 1) -> None:
+        """A series over the timeline; `width` > 1: that many series side by side."""
+        import rerun as rr
+
+        cols = rr.Scalars.columns(scalars=np.ascontiguousarray(data, dtype=np.float64).ravel())
+        if width > 1:
+            cols = cols.partition(np.full(self.time.shape[0], width))
+        self.rec.send_columns(entity, indexes=self.index, columns=cols)
+        self.values += data.size
+
+    def level(self, entity: str, value: float) -> None:
+        """A constant line over the whole scenario (two samples: first and last time)."""
+        import rerun as rr
+
+        self.rec.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=self.time[[0, -1]])],
+            columns=rr.Scalars.columns(scalars=[value, value]),
+        )
+        self.values += 2
+
+    def style(
+        self, entity: str, names: list[str], colors: list[tuple[int, int, int]], **kw: Any
+    ) -> None:
+        import rerun as rr
+
+        self.rec.log(entity, rr.SeriesLines(names=names, colors=colors, **kw), static=True)
+
+
 def _send_scenario(
     rec: Any,
     t: Trace,
@@ -152,76 +192,79 @@ def _send_scenario(
     import rerun as rr
 
     s = f"/{_part(t.scenario)}"
-    n = t.time.shape[0]
-    values = 0
-    index = [rr.TimeColumn(TIMELINE, duration=t.time)]
-
-    def scalars(entity: str, data: FloatArray, *, width: int = 1) -> None:
-        nonlocal values
-        cols = rr.Scalars.columns(scalars=np.ascontiguousarray(data, dtype=np.float64).ravel())
-        if width > 1:
-            cols = cols.partition(np.full(n, width))
-        rec.send_columns(entity, indexes=index, columns=cols)
-        values += data.size
-
-    def style(entity: str, names: list[str], colors: list[tuple[int, int, int]], **kw: Any) -> None:
-        rec.log(entity, rr.SeriesLines(names=names, colors=colors, **kw), static=True)
-
+    send = _Sender(rec, t.time)
     rec.log(
         f"{s}/verdicts", rr.TextDocument(verdicts, media_type=rr.MediaType.MARKDOWN), static=True
     )
+    _send_input(send, s, t, singular_inputs)
+    _send_rates(send, s, t)
+    if t.time.shape[0] and tolerance is not None and tolerance > 0:
+        _send_tolerance(send, s, t, tolerance)
+    send.style(f"{s}/residual", ["log10 loop residual [log10 m]"], [RESIDUAL])
+    send.scalars(f"{s}/residual", _log10(t.residual))
+    return send.values + _send_mechanism(rec, t)
 
+
+def _send_input(send: _Sender, s: str, t: Trace, singular_inputs: Mapping[str, float]) -> None:
+    """The input coordinate, its rate, and a line at each singular input value."""
     u = t.input_unit
-    style(f"{s}/input/x", [f"{t.input_name} [{u}]"], [INPUT_X])
-    scalars(f"{s}/input/x", t.x)
-    style(f"{s}/input/xdot", [f"d{t.input_name}/dt [{u}/s]"], [INPUT_XDOT])
-    scalars(f"{s}/input/xdot", t.xdot)
-    if n:
+    send.style(f"{s}/input/x", [f"{t.input_name} [{u}]"], [INPUT_X])
+    send.scalars(f"{s}/input/x", t.x)
+    send.style(f"{s}/input/xdot", [f"d{t.input_name}/dt [{u}/s]"], [INPUT_XDOT])
+    send.scalars(f"{s}/input/xdot", t.xdot)
+    if t.time.shape[0]:
         for i, (label, x_sing) in enumerate(singular_inputs.items()):
             e = f"{s}/input/singular/{i}"
-            style(e, [f"{t.input_name} = {x_sing:.6g} ({label})"], [SINGULAR])
-            rec.send_columns(
-                e,
-                indexes=[rr.TimeColumn(TIMELINE, duration=t.time[[0, -1]])],
-                columns=rr.Scalars.columns(scalars=[x_sing, x_sing]),
-            )
-            values += 2
+            send.style(e, [f"{t.input_name} = {x_sing:.6g} ({label})"], [SINGULAR])
+            send.level(e, x_sing)
 
-    # Each output: predicted then simulated (drawn in that order), then log10 |error|.
+
+def _send_rates(send: _Sender, s: str, t: Trace) -> None:
+    """Each output: predicted then simulated (drawn in that order), then log10 |error|."""
     for k, r in enumerate(t.rates):
         c = _part(r.coordinate)
         sim_c, pred_c = OUTPUT_PAIRS[k % len(OUTPUT_PAIRS)]
-        style(
+        send.style(
             f"{s}/rate/{c}",
             [f"{r.coordinate} predicted J·ẋ [{r.unit}]", f"{r.coordinate} simulated [{r.unit}]"],
             [pred_c, sim_c],
             widths=[5.0, 1.5],
         )
-        scalars(f"{s}/rate/{c}", np.column_stack([r.predicted, r.simulated]), width=2)
+        send.scalars(f"{s}/rate/{c}", np.column_stack([r.predicted, r.simulated]), width=2)
         log_err = np.where(t.excluded, np.nan, _log10(r.error))
-        style(f"{s}/error/{c}", [f"{r.coordinate} log10 |error|"], [sim_c], widths=[1.5])
-        scalars(f"{s}/error/{c}", log_err)
-    if n and tolerance is not None and tolerance > 0:
-        level = math.log10(tolerance)
-        e = f"{s}/error/tolerance"
-        style(e, [f"tolerance {tolerance:g}"], [TOLERANCE], widths=[2.0])
-        rec.send_columns(
-            e,
-            indexes=[rr.TimeColumn(TIMELINE, duration=t.time[[0, -1]])],
-            columns=rr.Scalars.columns(scalars=[level, level]),
-        )
-        values += 2
-        bars = [("singular", t.excluded, SINGULAR_RED)]
-        if t.settling is not None:
-            bars.insert(0, ("settling", t.settling, SETTLING_GREY))
-        for label, mask, colour in bars:
-            if mask.any():
-                style(f"{s}/error/{label}", [f"{label} (not judged)"], [colour], widths=[8.0])
-                scalars(f"{s}/error/{label}", np.where(mask, level, np.nan))
+        send.style(f"{s}/error/{c}", [f"{r.coordinate} log10 |error|"], [sim_c], widths=[1.5])
+        send.scalars(f"{s}/error/{c}", log_err)
 
-    style(f"{s}/residual", ["log10 loop residual [log10 m]"], [RESIDUAL])
-    scalars(f"{s}/residual", _log10(t.residual))
-    return values + _send_mechanism(rec, t)
+
+def _send_tolerance(send: _Sender, s: str, t: Trace, tolerance: float) -> None:
+    """The tolerance line on the error plot, with bars over the samples not judged."""
+    level = math.log10(tolerance)
+    send.style(f"{s}/error/tolerance", [f"tolerance {tolerance:g}"], [TOLERANCE], widths=[2.0])
+    send.level(f"{s}/error/tolerance", level)
+    bars = [("singular", t.excluded, SINGULAR_RED)]
+    if t.settling is not None:
+        bars.insert(0, ("settling", t.settling, SETTLING_GREY))
+    for label, mask, colour in bars:
+        if mask.any():
+            send.style(f"{s}/error/{label}", [f"{label} (not judged)"], [colour], widths=[8.0])
+            send.scalars(f"{s}/error/{label}", np.where(mask, level, np.nan))
+
+
+_FLIP = np.array([1.0, -1.0])  # the plane's y up -> rerun's 2-D y down
+
+
+def _strips(polylines: list[FloatArray]) -> NDArray[np.float32]:
+    """Per-frame polylines (m, k_i, 2) -> one (m * count, kmax, 2) array, frame-major:
+    rerun converts a 3-D array without a Python loop per strip (~50x faster than a list
+    of arrays). Shorter polylines repeat their last point (a zero-length segment)."""
+    m = polylines[0].shape[0]
+    kmax = max(p.shape[1] for p in polylines)
+    padded = [
+        np.concatenate([p, np.repeat(p[:, -1:], kmax - p.shape[1], axis=1)], axis=1)
+        for p in polylines
+    ]
+    drawn = np.stack(padded, axis=1).reshape(m * len(polylines), kmax, 2) * _FLIP
+    return np.asarray(drawn, dtype=np.float32)  # what rerun stores
 
 
 def _send_mechanism(rec: Any, t: Trace) -> int:
@@ -229,82 +272,80 @@ def _send_mechanism(rec: Any, t: Trace) -> int:
     import rerun as rr
 
     s = f"/{_part(t.scenario)}"
-    m = t.frame_time.shape[0]
-    if not m or not (t.links or t.shapes):
+    if not t.frame_time.shape[0] or not (t.links or t.shapes):
         return 0
-    flip = np.array([1.0, -1.0])
     frames = [rr.TimeColumn(TIMELINE, duration=t.frame_time)]
     values = 0
-
-    def strips_of(polylines: list[FloatArray]) -> NDArray[np.float32]:
-        """Per-frame polylines (m, k_i, 2) -> one (m * count, kmax, 2) array, frame-major:
-        rerun converts a 3-D array without a Python loop per strip (~50x faster than a list
-        of arrays). Shorter polylines repeat their last point (a zero-length segment)."""
-        kmax = max(p.shape[1] for p in polylines)
-        padded = [
-            np.concatenate([p, np.repeat(p[:, -1:], kmax - p.shape[1], axis=1)], axis=1)
-            for p in polylines
-        ]
-        drawn = np.stack(padded, axis=1).reshape(m * len(polylines), kmax, 2) * flip
-        return np.asarray(drawn, dtype=np.float32)  # what rerun stores
-
     if t.shapes:
-        strips = strips_of([sh.outline for sh in t.shapes])
-        ns = len(t.shapes)
-        # Capsules at their radius in metres (positive radii are scene units), outlines thin.
-        radii = [sh.radius if sh.kind == "capsule" else -OUTLINE_RADIUS_UI for sh in t.shapes]
-        colors = np.array([sh.colour for sh in t.shapes], dtype=np.uint8)
-        e = f"{s}/mechanism/geoms"
-        rec.log(
-            e, rr.LineStrips2D.from_fields(radii=radii, colors=colors, draw_order=10.0), static=True
-        )
-        rec.send_columns(
-            e,
-            indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=strips).partition(np.full(m, ns)),
-        )
-        values += strips.size
-
+        values += _send_geoms(rec, f"{s}/mechanism/geoms", frames, t)
     if t.links:
-        strips = strips_of([np.stack([t.points[p] for p in link], axis=1) for link in t.links])
-        nl = len(t.links)
-        base = [tuple(int(0.55 * c) for c in col) for col in t.link_colours] or [PIN] * nl
-        base += [PIN] * (nl - len(base))
-        colors = np.tile(np.array(base, dtype=np.uint8), (m, 1))
-        colors[np.repeat(_frame_excluded(t), nl)] = SINGULAR_RED
-        e = f"{s}/mechanism/links"
-        rec.log(
-            e, rr.LineStrips2D.from_fields(radii=[-LINK_RADIUS_UI], draw_order=20.0), static=True
-        )
-        rec.send_columns(
-            e,
-            indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=strips, colors=colors).partition(np.full(m, nl)),
-        )
-        values += strips.size
-
+        values += _send_links(rec, f"{s}/mechanism/links", frames, t)
     pins = dict(t.pins) or {p: p for link in t.links for p in link}
     if pins:
-        e = f"{s}/mechanism/pins"
-        rec.log(
-            e,
-            rr.Points2D.from_fields(
-                labels=list(pins),
-                show_labels=True,
-                radii=[-PIN_RADIUS_UI],
-                colors=[PIN],
-                draw_order=30.0,
-            ),
-            static=True,
-        )
-        positions = np.stack([t.points[p] for p in pins.values()], axis=1).reshape(-1, 2) * flip
-        rec.send_columns(
-            e,
-            indexes=frames,
-            columns=rr.Points2D.columns(positions=positions).partition(np.full(m, len(pins))),
-        )
-        values += positions.size
+        values += _send_pins(rec, f"{s}/mechanism/pins", frames, t, pins)
     return values
+
+
+def _send_geoms(rec: Any, e: str, frames: list[Any], t: Trace) -> int:
+    """Capsules at their radius in metres (positive radii are scene units), outlines thin."""
+    import rerun as rr
+
+    m, ns = t.frame_time.shape[0], len(t.shapes)
+    strips = _strips([sh.outline for sh in t.shapes])
+    radii = [sh.radius if sh.kind == "capsule" else -OUTLINE_RADIUS_UI for sh in t.shapes]
+    colors = np.array([sh.colour for sh in t.shapes], dtype=np.uint8)
+    rec.log(
+        e, rr.LineStrips2D.from_fields(radii=radii, colors=colors, draw_order=10.0), static=True
+    )
+    rec.send_columns(
+        e, indexes=frames, columns=rr.LineStrips2D.columns(strips=strips).partition(np.full(m, ns))
+    )
+    return int(strips.size)
+
+
+def _send_links(rec: Any, e: str, frames: list[Any], t: Trace) -> int:
+    """One strip per link through its pins, in its geom's colour darkened; red frames in a
+    singular neighbourhood."""
+    import rerun as rr
+
+    m, nl = t.frame_time.shape[0], len(t.links)
+    strips = _strips([np.stack([t.points[p] for p in link], axis=1) for link in t.links])
+    base = [tuple(int(0.55 * c) for c in col) for col in t.link_colours] or [PIN] * nl
+    base += [PIN] * (nl - len(base))
+    colors = np.tile(np.array(base, dtype=np.uint8), (m, 1))
+    colors[np.repeat(_frame_excluded(t), nl)] = SINGULAR_RED
+    rec.log(e, rr.LineStrips2D.from_fields(radii=[-LINK_RADIUS_UI], draw_order=20.0), static=True)
+    rec.send_columns(
+        e,
+        indexes=frames,
+        columns=rr.LineStrips2D.columns(strips=strips, colors=colors).partition(np.full(m, nl)),
+    )
+    return int(strips.size)
+
+
+def _send_pins(rec: Any, e: str, frames: list[Any], t: Trace, pins: Mapping[str, str]) -> int:
+    """The pins per frame, each labelled once (label -> the point drawn there)."""
+    import rerun as rr
+
+    m = t.frame_time.shape[0]
+    rec.log(
+        e,
+        rr.Points2D.from_fields(
+            labels=list(pins),
+            show_labels=True,
+            radii=[-PIN_RADIUS_UI],
+            colors=[PIN],
+            draw_order=30.0,
+        ),
+        static=True,
+    )
+    positions = np.stack([t.points[p] for p in pins.values()], axis=1).reshape(-1, 2) * _FLIP
+    rec.send_columns(
+        e,
+        indexes=frames,
+        columns=rr.Points2D.columns(positions=positions).partition(np.full(m, len(pins))),
+    )
+    return int(positions.size)
 
 
 def warm_up() -> None:
