@@ -101,7 +101,6 @@ class _Canvas:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         from matplotlib.patches import Patch
-        from matplotlib.ticker import LogLocator, MaxNLocator, NullLocator
 
         width = max(MIN_WIDTH, COLUMN_WIDTH * n_cols)
         height = HEADER + ROWS * ROW_HEIGHT + 0.6
@@ -118,6 +117,22 @@ class _Canvas:
             hspace=0.55,
             wspace=0.18,
         )
+        self._make_header(width, height)
+        self.lines: dict[tuple[int, int], list[Line2D]] = {}
+        self.tolerance: list[Line2D] = []
+        self.settling_err: list[Line2D] = []
+        self.spans: list[Any] = []
+        self.keys = {
+            "settling (not judged)": Patch(color=SETTLING, alpha=0.3, lw=0),
+            "singular (not judged)": Patch(color=EXCLUDED, alpha=0.15, lw=0),
+        }
+        for (row, col), ax in np.ndenumerate(self.axes):
+            self.lines[row, col] = self._make_slots(row, ax)
+        for ax in self.axes[ROWS - 1]:
+            ax.set_xlabel("time [s]", fontsize=FONT)
+
+    def _make_header(self, width: float, height: float) -> None:
+        """The headline and HEADER_LINES empty lines of verdicts above the plots."""
         top = 1 - 0.15 / height
         self.title: Text = self.fig.text(0.9 / width, top, "", fontsize=20, weight="bold", va="top")
         step = 0.19 / height
@@ -132,39 +147,33 @@ class _Canvas:
             )
             for i in range(HEADER_LINES)
         ]
-        self.lines: dict[tuple[int, int], list[Line2D]] = {}
-        self.tolerance: list[Line2D] = []
-        self.settling_err: list[Line2D] = []
-        self.spans: list[Any] = []
-        self.keys = {
-            "settling (not judged)": Patch(color=SETTLING, alpha=0.3, lw=0),
-            "singular (not judged)": Patch(color=EXCLUDED, alpha=0.15, lw=0),
-        }
-        for (row, col), ax in np.ndenumerate(self.axes):
-            slots = []
-            if row == 0:
-                for sim, pred in OUTPUT_COLOURS:
-                    slots.append(ax.plot([], [], color=pred, lw=5.0, alpha=0.8)[0])
-                    slots.append(ax.plot([], [], color=sim, lw=1.2)[0])
-            elif row == 1:
-                ax.set_yscale("log")
-                ax.yaxis.set_major_locator(LogLocator(numticks=6))
-                for sim, _pred in OUTPUT_COLOURS:
-                    slots.append(ax.plot([], [], color=sim, lw=1.0)[0])
-                self.tolerance.append(ax.axhline(1.0, color=FAIL_RED, lw=1.5, ls="--"))
-                # The start-up samples of every output, grey: drawn, not judged.
-                self.settling_err.append(ax.plot([], [], color=SETTLING, lw=1.0)[0])
-            else:
-                slots.append(ax.plot([], [], color=INPUT, lw=1.5)[0])
-            self.lines[row, col] = slots
-            # Few ticks: each tick costs three Line2D and a Text, the bulk of the drawing.
-            ax.xaxis.set_major_locator(MaxNLocator(nbins=8) if row == ROWS - 1 else NullLocator())
-            if row != 1:
-                ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
-            ax.tick_params(labelsize=FONT)
-            ax.grid(True, lw=0.4, alpha=0.5)
-        for ax in self.axes[ROWS - 1]:
-            ax.set_xlabel("time [s]", fontsize=FONT)
+
+    def _make_slots(self, row: int, ax: Any) -> list[Line2D]:
+        """The empty lines of one plot: rates (row 0), errors (1) or the input (2)."""
+        from matplotlib.ticker import LogLocator, MaxNLocator, NullLocator
+
+        slots = []
+        if row == 0:
+            for sim, pred in OUTPUT_COLOURS:
+                slots.append(ax.plot([], [], color=pred, lw=5.0, alpha=0.8)[0])
+                slots.append(ax.plot([], [], color=sim, lw=1.2)[0])
+        elif row == 1:
+            ax.set_yscale("log")
+            ax.yaxis.set_major_locator(LogLocator(numticks=6))
+            for sim, _pred in OUTPUT_COLOURS:
+                slots.append(ax.plot([], [], color=sim, lw=1.0)[0])
+            self.tolerance.append(ax.axhline(1.0, color=FAIL_RED, lw=1.5, ls="--"))
+            # The start-up samples of every output, grey: drawn, not judged.
+            self.settling_err.append(ax.plot([], [], color=SETTLING, lw=1.0)[0])
+        else:
+            slots.append(ax.plot([], [], color=INPUT, lw=1.5)[0])
+        # Few ticks: each tick costs three Line2D and a Text, the bulk of the drawing.
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=8) if row == ROWS - 1 else NullLocator())
+        if row != 1:
+            ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
+        ax.tick_params(labelsize=FONT)
+        ax.grid(True, lw=0.4, alpha=0.5)
+        return slots
 
     def draw(self, traces: Sequence[Trace], report: Mapping[str, Any] | None) -> Figure:
         for span in self.spans:
@@ -181,12 +190,21 @@ class _Canvas:
             text.set_color(colour)
         per = verdict_view.per_scenario(report, [t.scenario for t in traces])
         for col, t in enumerate(traces):
-            self._column(col, t, verdict_view.rate_tolerance(t.scenario, per[t.scenario]))
+            tolerance = verdict_view.rate_tolerance(t.scenario, per[t.scenario])
+            self._set_rates(col, t)
+            self._set_tolerance(col, tolerance)
+            self.lines[2, col][0].set_data(t.time, t.x)
+            self.lines[2, col][0].set_label(f"input {t.input_name}")
+            self._set_labels(col, t)
+            settle = _runs(t.settling) if t.settling is not None else []
+            self._shade_and_scale(col, t, settle, tolerance)
+            self._legends(col, has_settling=bool(settle), has_singular=bool(t.excluded.any()))
         return self.fig
 
-    def _column(self, col: int, t: Trace, tolerance: float | None) -> None:
-        t0, t1 = (float(t.time[0]), float(t.time[-1])) if t.time.size else (0.0, 1.0)
+    def _set_rates(self, col: int, t: Trace) -> None:
+        """Each output's predicted and simulated rate and its |error|; unused slots emptied."""
         rates, errors = self.lines[0, col], self.lines[1, col]
+        settling = t.settling if t.settling is not None else np.zeros(len(t.time), bool)
         for k in range(MAX_OUTPUTS):
             r = t.rates[k] if k < len(t.rates) else None
             pred, sim, err = rates[2 * k], rates[2 * k + 1], errors[k]
@@ -200,7 +218,6 @@ class _Canvas:
             sim.set_data(t.time, r.simulated)
             sim.set_label(f"{r.coordinate} simulated")
             shown = np.where(t.excluded | (r.error == 0), np.nan, np.abs(r.error))
-            settling = t.settling if t.settling is not None else np.zeros(len(t.time), bool)
             err.set_data(t.time, np.where(settling, np.nan, shown))
             err.set_label(f"{r.coordinate} |error|")
         # One grey line for the settling samples of all outputs, NaN-separated.
@@ -211,6 +228,8 @@ class _Canvas:
             self.settling_err[col].set_data(np.concatenate(xs), np.concatenate(ys))
         else:
             self.settling_err[col].set_data([], [])
+
+    def _set_tolerance(self, col: int, tolerance: float | None) -> None:
         tol = self.tolerance[col]
         if tolerance is not None:
             tol.set_ydata([tolerance, tolerance])
@@ -219,9 +238,8 @@ class _Canvas:
         else:
             tol.set_visible(False)
             tol.set_label("_")
-        self.lines[2, col][0].set_data(t.time, t.x)
-        self.lines[2, col][0].set_label(f"input {t.input_name}")
 
+    def _set_labels(self, col: int, t: Trace) -> None:
         units = ", ".join(sorted({r.unit for r in t.rates}))
         ax_rate, ax_err, ax_x = self.axes[:, col]
         ax_rate.set_ylabel(f"rate [{units}]", fontsize=FONT)
@@ -231,8 +249,13 @@ class _Canvas:
         rows = -(-2 * len(t.rates) // LEGEND_COLUMNS)
         pad = 6 + LEGEND_ROW_PT * max(rows, 1)
         ax_rate.set_title(f"{t.scenario}", fontsize=FONT + 2, loc="left", pad=pad, weight="bold")
-        settle = _runs(t.settling) if t.settling is not None else []
-        for ax in (ax_rate, ax_err, ax_x):
+
+    def _shade_and_scale(
+        self, col: int, t: Trace, settle: list[tuple[int, int]], tolerance: float | None
+    ) -> None:
+        """Singular and settling spans on every plot, then each plot's axes fitted."""
+        t0, t1 = (float(t.time[0]), float(t.time[-1])) if t.time.size else (0.0, 1.0)
+        for ax in self.axes[:, col]:
             for a, b in _runs(t.excluded):
                 self.spans.append(
                     ax.axvspan(t.time[a], t.time[b], color=EXCLUDED, alpha=0.15, lw=0)
@@ -246,16 +269,16 @@ class _Canvas:
             ax.autoscale_view(scalex=False)
             ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
         if tolerance is not None:
+            ax_err = self.axes[1, col]
             lo, hi = ax_err.get_ylim()
             ax_err.set_ylim(min(lo, tolerance / 10), max(hi, tolerance * 10))
-        # Legends above each plot (off the data); span labels only where spans exist.
-        shaded = [
-            ("settling (not judged)", bool(settle)),
-            ("singular (not judged)", t.excluded.any()),
-        ]
-        for ax in (ax_rate, ax_err, ax_x):
+
+    def _legends(self, col: int, *, has_settling: bool, has_singular: bool) -> None:
+        """Legends above each plot (off the data); span labels only where spans exist."""
+        shaded = [("settling (not judged)", has_settling), ("singular (not judged)", has_singular)]
+        for row, ax in enumerate(self.axes[:, col]):
             h, labels = ax.get_legend_handles_labels()
-            if ax is ax_err:
+            if row == 1:
                 for key, present in shaded:
                     if present:
                         h.append(self.keys[key])
