@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -74,52 +75,80 @@ def _order(pts: FloatArray) -> list[int]:
     return sorted(range(len(pts)), key=lambda i: math.atan2(*(pts[i] - c)[::-1]))
 
 
+class _Frames(NamedTuple):
+    """The engine's frames at each drawn state, whole arrays: (m, njnt | nsite | ngeom, ...)."""
+
+    xanchor: FloatArray
+    site_xpos: FloatArray
+    geom_xpos: FloatArray
+    geom_xmat: FloatArray
+
+
+def _frames(model: mujoco.MjModel, qpos: FloatArray) -> _Frames:
+    """`mj_kinematics` at each state of `qpos` (m, nq)."""
+    data = mujoco.MjData(model)
+    m = len(qpos)
+    # Whole arrays copied per frame, selected after the loop: a fancy index per frame
+    # would allocate four arrays each time (the loop is ~5 us per frame as it is).
+    frames = _Frames(
+        np.empty((m, model.njnt, 3)),
+        np.empty((m, model.nsite, 3)),
+        np.empty((m, model.ngeom, 3)),
+        np.empty((m, model.ngeom, 9)),
+    )
+    for f in range(m):
+        data.qpos[:] = qpos[f]
+        mujoco.mj_kinematics(model, data)
+        frames.xanchor[f] = data.xanchor
+        frames.site_xpos[f] = data.site_xpos
+        frames.geom_xpos[f] = data.geom_xpos
+        frames.geom_xmat[f] = data.geom_xmat
+    return frames
+
+
 def draw(instrumented: Instrumented, time: FloatArray, qpos: FloatArray) -> Drawing:
     """The drawing of the states `qpos` (n, nq) at `time` (n,) [s], subsampled to at most
     MAX_FRAMES; empty when the model was instrumented without drawing."""
     if not instrumented.drawing or len(qpos) == 0:
         return Drawing(np.zeros(0), {}, ())
     model = instrumented.model
-    data = mujoco.MjData(model)
     rows = np.arange(0, len(qpos), max(1, math.ceil(len(qpos) / MAX_FRAMES)))
-    obj = mujoco.mjtObj
-    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
-    sites = list(range(model.nsite))
-    geoms = _visible_geoms(model)
-    m = len(rows)
-    # Whole arrays copied per frame, selected after the loop: a fancy index per frame
-    # would allocate four arrays each time (the loop is ~5 us per frame as it is).
-    xanchor = np.empty((m, model.njnt, 3))
-    site_xpos = np.empty((m, model.nsite, 3))
-    geom_xpos = np.empty((m, model.ngeom, 3))
-    geom_xmat = np.empty((m, model.ngeom, 9))
-    for f, row in enumerate(rows):
-        data.qpos[:] = qpos[row]
-        mujoco.mj_kinematics(model, data)
-        xanchor[f] = data.xanchor
-        site_xpos[f] = data.site_xpos
-        geom_xpos[f] = data.geom_xpos
-        geom_xmat[f] = data.geom_xmat
-    anchor_xy = xanchor[:, hinges][:, :, [0, 2]]
-    site_xy = site_xpos[:, sites][:, :, [0, 2]]
-    geom_pos = geom_xpos[:, geoms]
-    geom_mat = geom_xmat[:, geoms].reshape(m, len(geoms), 3, 3)
+    frames = _frames(model, qpos[rows])
+    points, on_body = _points(model, frames)
+    site_names = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in range(model.nsite)}
+    pins = _pins(points, site_names)
+    links, colours = _links(model, points, on_body)
+    shapes = _shapes(model, frames)
+    return Drawing(time[rows], points, tuple(links), tuple(colours), tuple(shapes), pins)
 
-    # Every point with its body (the link it is a pin of) and its position per frame.
+
+def _points(
+    model: mujoco.MjModel, frames: _Frames
+) -> tuple[dict[str, FloatArray], dict[int, list[str]]]:
+    """Every pin's position per frame (m, 2), and the pins of each body (the link it is
+    a pin of): a hinge anchor belongs to its body and to the parent, a site to its body."""
+    obj = mujoco.mjtObj
     points: dict[str, FloatArray] = {}
     on_body: dict[int, list[str]] = {}
-    for k, j in enumerate(hinges):
+    for j in range(model.njnt):
+        if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
         name = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j) or f"joint#{j}"
-        points[name] = anchor_xy[:, k]
+        points[name] = frames.xanchor[:, j][:, [0, 2]]
         child = int(model.jnt_bodyid[j])
         on_body.setdefault(child, []).append(name)
         on_body.setdefault(int(model.body_parentid[child]), []).append(name)
-    for k, s in enumerate(sites):
+    for s in range(model.nsite):
         name = mujoco.mj_id2name(model, obj.mjOBJ_SITE, s) or f"site#{s}"
-        points[name] = site_xy[:, k]
+        points[name] = frames.site_xpos[:, s][:, [0, 2]]
         on_body.setdefault(int(model.site_bodyid[s]), []).append(name)
+    return points, on_body
 
-    pins = _pins(points, {mujoco.mj_id2name(model, obj.mjOBJ_SITE, s) for s in sites})
+
+def _links(
+    model: mujoco.MjModel, points: dict[str, FloatArray], on_body: dict[int, list[str]]
+) -> tuple[list[tuple[str, ...]], list[tuple[int, int, int]]]:
+    """One polygon per body through its distinct pins, in the colour of its first geom."""
     links: list[tuple[str, ...]] = []
     colours: list[tuple[int, int, int]] = []
     for body, names in sorted(on_body.items()):
@@ -134,33 +163,43 @@ def draw(instrumented: Instrumented, time: FloatArray, qpos: FloatArray) -> Draw
         links.append(tuple(ring + ring[:1]) if len(ring) > 2 else tuple(ring))
         own = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
         colours.append(_rgb(model, own[0])[:3] if own else GREY)
+    return links, colours
 
+
+def _shapes(model: mujoco.MjModel, frames: _Frames) -> list[Shape]:
+    """The visible geoms as thick segments per frame: capsules and cylinders along their
+    axis, boxes along their longest half-axis in the plane."""
     shapes = []
-    for k, g in enumerate(geoms):
-        size, name = model.geom_size[g], mujoco.mj_id2name(model, obj.mjOBJ_GEOM, g)
-        name = name or f"geom#{g}"
-        if int(model.geom_type[g]) not in _SEGMENT:  # a box: a thick segment, filled
-            # Its half-axes projected on the plane: the longest is the segment, the
-            # largest extent across it the radius (exact for a box turned about y).
-            half = geom_mat[:, k][:, [0, 2], :] * size  # (m, 2, 3): plane rows, axis columns
-            lengths = np.linalg.norm(half[0], axis=0)
-            a = int(np.argmax(lengths))
-            along = half[:, :, a]  # (m, 2)
-            unit = along[0] / lengths[a]
-            across = np.abs(unit[0] * half[0][1] - unit[1] * half[0][0])  # |cross| per axis
-            across[a] = 0.0
-            radius = float(across.max())
-            centre = geom_pos[:, k][:, [0, 2]]
-            inner = along * max(0.0, 1.0 - radius / lengths[a])  # rounded ends inside the box
-            ends = np.stack([centre - inner, centre + inner], axis=1)
-            shapes.append(Shape(name, "capsule", _rgb(model, g), radius, ends))
+    m = frames.geom_xpos.shape[0]
+    for g in _visible_geoms(model):
+        size = model.geom_size[g]
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom#{g}"
+        pos, mat = frames.geom_xpos[:, g], frames.geom_xmat[:, g].reshape(m, 3, 3)
+        if int(model.geom_type[g]) in _SEGMENT:
+            axis = mat[:, :, 2] * size[1]
+            ends = np.stack([pos - axis, pos + axis], axis=1)[:, :, [0, 2]]
+            shapes.append(Shape(name, "capsule", _rgb(model, g), float(size[0]), ends))
         else:
-            axis = geom_mat[:, k, :, 2] * size[1]
-            ends = np.stack([geom_pos[:, k] - axis, geom_pos[:, k] + axis], axis=1)
-            shapes.append(
-                Shape(name, "capsule", _rgb(model, g), float(size[0]), ends[:, :, [0, 2]])
-            )
-    return Drawing(time[rows], points, tuple(links), tuple(colours), tuple(shapes), pins)
+            radius, ends = _box_segment(pos, mat, size)
+            shapes.append(Shape(name, "capsule", _rgb(model, g), radius, ends))
+    return shapes
+
+
+def _box_segment(pos: FloatArray, mat: FloatArray, size: FloatArray) -> tuple[float, FloatArray]:
+    """A box as a thick segment: its half-axes projected on the plane, the longest is the
+    segment, the largest extent across it the radius (exact for a box turned about y).
+    `pos` (m, 3), `mat` (m, 3, 3), `size` (3,) half-sizes; returns (radius, ends (m, 2, 2))."""
+    half = mat[:, [0, 2], :] * size  # (m, 2, 3): plane rows, axis columns
+    lengths = np.linalg.norm(half[0], axis=0)
+    a = int(np.argmax(lengths))
+    along = half[:, :, a]  # (m, 2)
+    unit = along[0] / lengths[a]
+    across = np.abs(unit[0] * half[0][1] - unit[1] * half[0][0])  # |cross| per axis
+    across[a] = 0.0
+    radius = float(across.max())
+    centre = pos[:, [0, 2]]
+    inner = along * max(0.0, 1.0 - radius / lengths[a])  # rounded ends inside the box
+    return radius, np.stack([centre - inner, centre + inner], axis=1)
 
 
 def _pins(points: dict[str, FloatArray], site_names: set[str | None]) -> dict[str, str]:

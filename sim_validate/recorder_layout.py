@@ -54,70 +54,75 @@ def blueprint(traces: Sequence[Trace]) -> rrb.Blueprint:
     """The default blueprint of a recording of `traces` (see `sim_validate.recorder`)."""
     import rerun.blueprint as rrb
 
-    hidden = rrb.PlotLegend(visible=False)
     tabs: list[Any] = []
     for t in traces:
-        s = f"/{_part(t.scenario)}"
-        units = ", ".join(sorted({r.unit for r in t.rates})) or "-"
-        coords = ", ".join(
-            f"{r.coordinate} ({OUTPUT_COLOUR_NAMES[k % len(OUTPUT_COLOUR_NAMES)]})"
-            for k, r in enumerate(t.rates)
-        )
-        left: list[Any] = [
-            rrb.Spatial2DView(
-                origin=f"{s}/mechanism",
-                name=f"{t.name}: mechanism [m] (red: singular neighbourhood)",
-                visual_bounds=bounds(t),
-                background=(250, 250, 250),
-            )
-        ]
-        left.append(rrb.TextDocumentView(origin=f"{s}/verdicts", name="verdicts"))
-        right = [
-            rrb.TimeSeriesView(
-                origin=f"{s}/rate",
-                name=f"rate [{units}] (dark: simulated over pale: J·ẋ) of {coords}",
-                plot_legend=hidden,
-            ),
-            rrb.TimeSeriesView(
-                origin=f"{s}/error",
-                name="log10 |error| [-] (red line: tolerance; grey, red bars: settling, "
-                "singular, not judged)",
-                plot_legend=hidden,
-            ),
-        ]
-        tabs.append(
-            rrb.Horizontal(
-                rrb.Vertical(*left, row_shares=[3, 2]),
-                rrb.Vertical(*right),
-                column_shares=[1, 1],
-                name=t.scenario,
-            )
-        )
-        tabs.append(
-            rrb.Vertical(
-                rrb.TimeSeriesView(
-                    origin=f"{s}/input",
-                    contents=["$origin/x", "$origin/singular/**"],
-                    name=f"input {t.input_name} [{t.input_unit}] (grey: singular values)",
-                    plot_legend=hidden,
-                ),
-                rrb.TimeSeriesView(
-                    origin=f"{s}/input",
-                    contents=["$origin/xdot"],
-                    name=f"input rate d{t.input_name}/dt [{t.input_unit}/s]",
-                    plot_legend=hidden,
-                ),
-                rrb.TimeSeriesView(
-                    origin=f"{s}/residual",
-                    name="log10 loop residual [log10 m]",
-                    plot_legend=hidden,
-                ),
-                name=f"{t.scenario}: input, closure",
-            )
-        )
+        tabs += [_verdict_tab(t), _input_tab(t)]
     return rrb.Blueprint(
         rrb.Tabs(*tabs, active_tab=0),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def _verdict_tab(t: Trace) -> Any:
+    """The mechanism over the verdicts on the left, the rates over the log error on the right."""
+    import rerun.blueprint as rrb
+
+    s = f"/{_part(t.scenario)}"
+    hidden = rrb.PlotLegend(visible=False)
+    units = ", ".join(sorted({r.unit for r in t.rates})) or "-"
+    coords = ", ".join(
+        f"{r.coordinate} ({OUTPUT_COLOUR_NAMES[k % len(OUTPUT_COLOUR_NAMES)]})"
+        for k, r in enumerate(t.rates)
+    )
+    mechanism = rrb.Spatial2DView(
+        origin=f"{s}/mechanism",
+        name=f"{t.name}: mechanism [m] (red: singular neighbourhood)",
+        visual_bounds=bounds(t),
+        background=(250, 250, 250),
+    )
+    verdicts = rrb.TextDocumentView(origin=f"{s}/verdicts", name="verdicts")
+    rates = rrb.TimeSeriesView(
+        origin=f"{s}/rate",
+        name=f"rate [{units}] (dark: simulated over pale: J·ẋ) of {coords}",
+        plot_legend=hidden,
+    )
+    errors = rrb.TimeSeriesView(
+        origin=f"{s}/error",
+        name="log10 |error| [-] (red line: tolerance; grey, red bars: settling, "
+        "singular, not judged)",
+        plot_legend=hidden,
+    )
+    return rrb.Horizontal(
+        rrb.Vertical(mechanism, verdicts, row_shares=[3, 2]),
+        rrb.Vertical(rates, errors),
+        column_shares=[1, 1],
+        name=t.scenario,
+    )
+
+
+def _input_tab(t: Trace) -> Any:
+    """The input with its singular values, its rate, and the log loop residual."""
+    import rerun.blueprint as rrb
+
+    s = f"/{_part(t.scenario)}"
+    hidden = rrb.PlotLegend(visible=False)
+    return rrb.Vertical(
+        rrb.TimeSeriesView(
+            origin=f"{s}/input",
+            contents=["$origin/x", "$origin/singular/**"],
+            name=f"input {t.input_name} [{t.input_unit}] (grey: singular values)",
+            plot_legend=hidden,
+        ),
+        rrb.TimeSeriesView(
+            origin=f"{s}/input",
+            contents=["$origin/xdot"],
+            name=f"input rate d{t.input_name}/dt [{t.input_unit}/s]",
+            plot_legend=hidden,
+        ),
+        rrb.TimeSeriesView(
+            origin=f"{s}/residual", name="log10 loop residual [log10 m]", plot_legend=hidden
+        ),
+        name=f"{t.scenario}: input, closure",
     )
