@@ -181,109 +181,129 @@ def _every_core(runs: Sequence[tuple[mujoco.MjModel, FloatArray]], repeat: int) 
     return time.perf_counter() - t
 
 
+class _Workloads:
+    """What the bench times, built once on one bundled model; each method is one sample."""
+
+    def __init__(self, name: str, scenario: Scenario, tmp: Path) -> None:
+        self.name, self.scenario, self.tmp = name, scenario, tmp
+        # The bundled model as its file holds it (the builder's output, built in memory),
+        # prepared as `validate_model` prepares a file: sensors for the loop residual only
+        # when nothing is drawn; every site and body when the recording draws the mechanism.
+        spec = BUNDLED[name].build().spec
+        where = f"<bundled {name}>"
+        self.sensed = prepare(spec, name=name, where=where, scenario=scenario, drawing=False)
+        self.drawn = prepare(spec, name=name, where=where, scenario=scenario)
+        # The trajectories the harness simulates (the stroke at dt and dt / 2), on the model
+        # as loaded (no sensors): the engine's share of the harness's work.
+        self.resolved = scenario.at(float(self.sensed.model.opt.timestep))
+        runs = [stroke_controls(self.sensed, sc) for sc in (self.resolved, self.resolved.halved())]
+        self.raw = [(_without_sensors(spec, m), c) for m, c, _ in runs]
+        self.nstep = sum(len(c) for _, c in self.raw)
+        self.states = [(m, mujoco.MjData(m), initial_state(m), c) for m, c in self.raw]
+        self.singular = singular_inputs(self.drawn.chain, self.drawn.meta.branch)
+        self.x = np.linspace(*self.drawn.meta.stroke, JACOBIAN_POINTS)
+        self.log: list[tuple[int, float]] = []  # (values, seconds) per recording written
+
+    def raw_step(self) -> None:
+        for m, c in self.raw:
+            _raw_steps(m, c, 1)
+
+    def raw_rollout(self) -> None:
+        for m, d, init, c in self.states:
+            mujoco.rollout.rollout(m, d, init, c)
+
+    def harness(self, subject: Subject | None = None) -> Judgement:
+        (judgement,) = pipeline.judge(
+            [subject or self.sensed], self.scenario, extra_scenarios=False
+        )
+        return judgement
+
+    def harness_recording(self) -> None:
+        from sim_validate.recorder import write_recording
+
+        judgement = self.harness(self.drawn)
+        info = write_recording(
+            self.tmp / f"{self.name}.rrd", judgement.traces, singular_inputs=self.singular
+        )
+        self.log.append((info.values, info.seconds))
+
+    def harness_recording_plot(self) -> None:
+        from sim_validate.plotter import write_plot
+        from sim_validate.recorder import write_recording
+
+        judgement = self.harness(self.drawn)
+        write_recording(
+            self.tmp / f"{self.name}.rrd", judgement.traces, singular_inputs=self.singular
+        )
+        write_plot(self.tmp / f"{self.name}.png", judgement.traces)
+
+    def jacobian(self) -> None:
+        self.drawn.chain.jacobian(self.x, branch=self.drawn.meta.branch)
+
+
+def _timings(w: _Workloads, repeat: int, cores: int) -> tuple[Timing, ...]:
+    """Each workload timed `repeat` times, in the order of the printed table."""
+    n = w.nstep
+    return (
+        Timing("mj_step", "mujoco.mj_step(m, d, nstep) in C", _repeat(w.raw_step, repeat), n),
+        Timing(
+            "rollout",
+            "mujoco.rollout.rollout, 1 thread, the scenario's controls",
+            _repeat(w.raw_rollout, repeat),
+            n,
+        ),
+        Timing(
+            f"mj_step x {cores} cores",
+            f"mj_step in {cores} processes at once: wall time per process's steps",
+            (_every_core(w.raw, repeat) / repeat,),
+            n,
+        ),
+        Timing(
+            "harness",
+            "pipeline.judge: prepared model, geometry, kinematics, dynamics at dt and dt/2",
+            _repeat(w.harness, repeat),
+            n,
+        ),
+        Timing(
+            "harness+recording",
+            "the harness, then the .rrd written (rerun, columns)",
+            _repeat(w.harness_recording, repeat),
+            n,
+        ),
+        Timing(
+            "harness+recording+plot",
+            "the harness, then the .rrd and the .png written",
+            _repeat(w.harness_recording_plot, repeat),
+            n,
+        ),
+        Timing(
+            "analytic J",
+            f"chain.jacobian over {JACOBIAN_POINTS:,} points",
+            _repeat(w.jacobian, repeat),
+            JACOBIAN_POINTS,
+        ),
+    )
+
+
 def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -> BenchResult:
     """Time the bundled model `name` (see the module docstring). `repeat` >= 1."""
-    from sim_validate.plotter import write_plot
-    from sim_validate.recorder import write_recording
-
     scenario = scenario or Scenario()
     if repeat < 1:
         raise BenchError(f"--repeat must be >= 1, got {repeat}")
     check_bench_model(name)
-    # The bundled model as its file holds it (the builder's output, built in memory),
-    # prepared as `validate_model` prepares a file: sensors for the loop residual only when
-    # nothing is drawn; every site and body when the recording draws the mechanism.
-    spec = BUNDLED[name].build().spec
-    sensed = prepare(spec, name=name, where=f"<bundled {name}>", scenario=scenario, drawing=False)
-    drawn = prepare(spec, name=name, where=f"<bundled {name}>", scenario=scenario)
-    # The trajectories the harness simulates (the stroke at dt and dt / 2), on the model as
-    # loaded (no sensors): the engine's share of the harness's work.
-    resolved = scenario.at(float(sensed.model.opt.timestep))
-    runs = [stroke_controls(sensed, sc) for sc in (resolved, resolved.halved())]
-    raw = [(_without_sensors(spec, m), c) for m, c, _ in runs]
-    nstep = sum(len(c) for _, c in raw)
-    states = [(m, mujoco.MjData(m), initial_state(m), c) for m, c in raw]
-
-    def raw_step() -> None:
-        for m, c in raw:
-            _raw_steps(m, c, 1)
-
-    def raw_rollout() -> None:
-        for m, d, init, c in states:
-            mujoco.rollout.rollout(m, d, init, c)
-
-    def harness(subject: Subject = sensed) -> Judgement:
-        (judgement,) = pipeline.judge([subject], scenario, extra_scenarios=False)
-        return judgement
-
-    log: list[tuple[int, float]] = []
-    tmp = Path(tempfile.mkdtemp(prefix="sim-validate-bench-"))
-    singular = singular_inputs(drawn.chain, drawn.meta.branch)
-
-    def harness_recording() -> None:
-        judgement = harness(drawn)
-        info = write_recording(tmp / f"{name}.rrd", judgement.traces, singular_inputs=singular)
-        log.append((info.values, info.seconds))
-
-    def harness_recording_plot() -> None:
-        judgement = harness(drawn)
-        write_recording(tmp / f"{name}.rrd", judgement.traces, singular_inputs=singular)
-        write_plot(tmp / f"{name}.png", judgement.traces)
-
-    x = np.linspace(*drawn.meta.stroke, JACOBIAN_POINTS)
-
-    def jacobian() -> None:
-        drawn.chain.jacobian(x, branch=drawn.meta.branch)
-
     cores = os.cpu_count() or 1
+    tmp = Path(tempfile.mkdtemp(prefix="sim-validate-bench-"))
     try:
-        timings = (
-            Timing("mj_step", "mujoco.mj_step(m, d, nstep) in C", _repeat(raw_step, repeat), nstep),
-            Timing(
-                "rollout",
-                "mujoco.rollout.rollout, 1 thread, the scenario's controls",
-                _repeat(raw_rollout, repeat),
-                nstep,
-            ),
-            Timing(
-                f"mj_step x {cores} cores",
-                f"mj_step in {cores} processes at once: wall time per process's steps",
-                (_every_core(raw, repeat) / repeat,),
-                nstep,
-            ),
-            Timing(
-                "harness",
-                "pipeline.judge: prepared model, geometry, kinematics, dynamics at dt and dt/2",
-                _repeat(harness, repeat),
-                nstep,
-            ),
-            Timing(
-                "harness+recording",
-                "the harness, then the .rrd written (rerun, columns)",
-                _repeat(harness_recording, repeat),
-                nstep,
-            ),
-            Timing(
-                "harness+recording+plot",
-                "the harness, then the .rrd and the .png written",
-                _repeat(harness_recording_plot, repeat),
-                nstep,
-            ),
-            Timing(
-                "analytic J",
-                f"chain.jacobian over {JACOBIAN_POINTS:,} points",
-                _repeat(jacobian, repeat),
-                JACOBIAN_POINTS,
-            ),
-        )
+        work = _Workloads(name, scenario, tmp)
+        timings = _timings(work, repeat, cores)
     finally:
         for f in tmp.iterdir():
             f.unlink()
         tmp.rmdir()
-    timed = log[1:]  # the first call was the warm-up
+    timed = work.log[1:]  # the first call was the warm-up
     return BenchResult(
         name,
-        resolved,
+        work.resolved,
         timings,
         timed[0][0] if timed else 0,
         tuple(s for _, s in timed) or (0.0,),
