@@ -274,6 +274,39 @@ def _read_one(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> ModelMe
             f"schema {SCHEMA_VERSION}: rebuild the model with mjcf.builder"
         )
     kind = r.text("kind", "the chain kind")
+    parameters, units = _read_parameters(r, kind)
+    joints = _read_joints(r)
+    stroke = r.numeric("stroke", 2, "[lo, hi], the input limits")
+    if not stroke[0] < stroke[1]:
+        raise MetadataError(
+            f"metadata field {PREFIX}stroke must be [lo, hi] with lo < hi, found {stroke.tolist()}"
+        )
+    sites = {p: r.text(f"site:{p}", f"the site of point {p}") for p in r.family("site:")}
+    loops = []
+    for eq in r.family("loop:"):
+        w = r.pairs(f"loop:{eq}", ("point", "site1", "site2"), "'point=P site1=S1 site2=S2'")
+        loops.append(Loop(eq, w["point"], w["site1"], w["site2"]))
+    outputs = tuple(r.text("output_joints", "the compared joints").split())
+    if not outputs:
+        raise MetadataError(f"metadata field {PREFIX}output_joints names no joint")
+    return ModelMetadata(
+        kind=kind,
+        parameters=parameters,
+        units=units,
+        branch=_branch(r.numeric("branch", (1, 2), "+1 or -1 per chain")),
+        joints=joints,
+        input_joint=r.text("input_joint", "the driven joint"),
+        output_joints=outputs,
+        sites=sites,
+        actuator=r.text("actuator", "the actuator name"),
+        stroke=(float(stroke[0]), float(stroke[1])),
+        initial_input=r.scalar("initial_input", "the input value at qpos0"),
+        loops=tuple(loops),
+    )
+
+
+def _read_parameters(r: FieldReader, kind: str) -> tuple[dict[str, float], dict[str, str]]:
+    """The chain's parameters and the unit of each (m or rad)."""
     names = r.family("parameter:")
     if not names:
         raise MetadataError(
@@ -287,6 +320,11 @@ def _read_one(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> ModelMe
         raise MetadataError(
             f"metadata units must be 'm' or 'rad', found {bad_units} (unit:NAME fields)"
         )
+    return parameters, units
+
+
+def _read_joints(r: FieldReader) -> tuple[JointMap, ...]:
+    """How each joint of the mechanism maps to an analytic coordinate."""
     joint_names = r.family("joint:")
     if not joint_names:
         raise MetadataError(
@@ -308,40 +346,8 @@ def _read_one(numerics: dict[str, np.ndarray], texts: dict[str, str]) -> ModelMe
                 f"or -1 (analytic value = sign * qpos + offset)"
             )
         offset = r.scalar(f"offset:{jn}", f"analytic value - sign * qpos of joint {jn}")
+        sign = -1 if words.get("sign") == "-1" else 1
         joints.append(
-            JointMap(
-                jn,
-                words["role"],
-                words["coordinate"],
-                words["relative_to"],
-                offset,
-                -1 if words.get("sign") == "-1" else 1,
-            )
+            JointMap(jn, words["role"], words["coordinate"], words["relative_to"], offset, sign)
         )
-    stroke = r.numeric("stroke", 2, "[lo, hi], the input limits")
-    if not stroke[0] < stroke[1]:
-        raise MetadataError(
-            f"metadata field {PREFIX}stroke must be [lo, hi] with lo < hi, found {stroke.tolist()}"
-        )
-    sites = {p: r.text(f"site:{p}", f"the site of point {p}") for p in r.family("site:")}
-    loops = []
-    for eq in r.family("loop:"):
-        w = r.pairs(f"loop:{eq}", ("point", "site1", "site2"), "'point=P site1=S1 site2=S2'")
-        loops.append(Loop(eq, w["point"], w["site1"], w["site2"]))
-    outputs = tuple(r.text("output_joints", "the compared joints").split())
-    if not outputs:
-        raise MetadataError(f"metadata field {PREFIX}output_joints names no joint")
-    return ModelMetadata(
-        kind=kind,
-        parameters=parameters,
-        units=units,
-        branch=_branch(r.numeric("branch", (1, 2), "+1 or -1 per chain")),
-        joints=tuple(joints),
-        input_joint=r.text("input_joint", "the driven joint"),
-        output_joints=outputs,
-        sites=sites,
-        actuator=r.text("actuator", "the actuator name"),
-        stroke=(float(stroke[0]), float(stroke[1])),
-        initial_input=r.scalar("initial_input", "the input value at qpos0"),
-        loops=tuple(loops),
-    )
+    return tuple(joints)
