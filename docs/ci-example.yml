@@ -17,8 +17,16 @@ jobs:
         run: pip install -e . && sim-validate run --baseline baselines/bundled.json
       - name: Tests
         run: pip install -e '.[test]' && python -m pytest -q
+      # One JUnit test case per model, chain and verdict (the pytest plugin): a failed
+      # verdict's case carries its cause and what to change.
+      - name: Models as test cases
+        run: python -m pytest -p no:cacheprovider --sim-validate mjcf/*.xml --sim-validate-out logs/pytest --junitxml=logs/models.xml
       - uses: actions/upload-artifact@v4
         if: always()
         with:
           name: sim-validate-logs
           path: logs/
+      - uses: mikepenz/action-junit-report@v4
+        if: always()
+        with:
+          report_paths: logs/models.xml
