@@ -43,8 +43,14 @@ __all__ = ["write_plot"]
 DPI = 100
 COLUMN_WIDTH = 8.0  # [in] per scenario; at least MIN_WIDTH in all
 MIN_WIDTH = 14.0  # [in]: 1400 px at DPI
-HEADER = 2.1  # [in]: headline + up to HEADER_LINES lines of verdicts
-HEADER_LINES = 9
+# The header grows with its lines: the headline, then one line per verdict and every
+# finding of a failed one, wrapped to the figure's width (a fix is never cut off).
+HEADLINE = 0.6  # [in] from the figure's top to the first verdict line
+HEADER_LINE = 0.19  # [in] per line of monospace text at FONT
+HEADER_GAP = 0.55  # [in] from the last header line to the top of the first plots
+MAX_HEADER_LINES = 40  # past this, one line says how many more the summary holds
+CHAR_WIDTH = 0.6  # of FONT: a monospace character's advance [em]
+LEFT = 0.9  # [in] left margin: the header's and the plots' left edge
 ROW_HEIGHT = 2.2  # [in] per plot row
 ROWS = 3
 FONT = 10  # [pt] ticks, labels, legends
@@ -65,7 +71,17 @@ SETTLING = "#808080"
 INPUT = "#2ca02c"
 LEGEND_COLUMNS = 4
 LEGEND_ROW_PT = 16  # [pt] height of a legend row at FONT - 1
-FINDING_CHARS = 150  # a failed verdict's first finding, cut to this many characters
+# Verdict figures in these detail fields are times to mark on their scenario's plots:
+# when a run diverged; the dead-centre verdict's crossing of pi and reversal of s_dot.
+TIME_MARKS = {
+    "diverged_at_time": "diverged",
+    "crossing_time": "crank at the dead centre",
+    "reversal_time": "s_dot = 0, s peaks",
+}
+MARK = "#444444"
+# A simulated rate this many times the predicted one's peak is off scale: the axis keeps
+# the predicted range (a diverged run's 1e5 m/s would flatten everything else).
+OFF_SCALE = 20.0
 
 _cache = threading.local()  # n_cols -> _Canvas, per thread: figures are not shared
 
@@ -75,23 +91,34 @@ def _runs(mask: BoolArray) -> list[tuple[int, int]]:
     return [(a, b - 1) for a, b in true_runs(mask)]
 
 
-def _header(report: Mapping[str, Any] | None, traces: Sequence[Trace]) -> list[tuple[str, str]]:
-    """(text, colour) per header line after the headline."""
+def _header(
+    report: Mapping[str, Any] | None, traces: Sequence[Trace], chars: int
+) -> list[tuple[str, str]]:
+    """(text, colour) per header line after the headline, wrapped at `chars`."""
     scenarios = [t.scenario for t in traces]
     lines: list[tuple[str, str]] = []
+
+    def add(text: str, colour: str, indent: int) -> None:
+        wrapped = textwrap.wrap(text, chars, subsequent_indent=" " * indent) or [""]
+        lines.extend((w, colour) for w in wrapped)
+
     for scenario, verdicts in verdict_view.per_scenario(report, scenarios).items():
         for v in verdicts:
             extra = f"   cause: {v.cause}" if v.cause else ""
             if v.coverage:
                 extra += f"   coverage: {v.coverage_text()}"
             colour = PASS_GREEN if v.passed else FAIL_RED
-            lines.append((f"{v.word}  {v.name:<12} [{scenario}]  {v.figures()}{extra}", colour))
-            if not v.passed and v.findings:
-                cut = textwrap.shorten(v.findings[0], FINDING_CHARS, placeholder=" ...")
-                lines.append((f"      {cut}", "#333333"))
+            add(f"{v.word}  {v.name:<12} [{scenario}]  {v.figures()}{extra}", colour, 6)
+            if not v.passed:
+                for finding in v.findings:
+                    add(f"      - {finding}", "#333333", 8)
     if report is None:
         lines.append(("no verdicts were given to the plotter", "#333333"))
-    return lines[:HEADER_LINES]
+    if len(lines) > MAX_HEADER_LINES:
+        more = len(lines) - MAX_HEADER_LINES + 1
+        lines = lines[: MAX_HEADER_LINES - 1]
+        lines.append((f"... {more} more lines: the summary and the recording hold them", "#333333"))
+    return lines
 
 
 class _Canvas:
@@ -102,22 +129,15 @@ class _Canvas:
         from matplotlib.figure import Figure
         from matplotlib.patches import Patch
 
-        width = max(MIN_WIDTH, COLUMN_WIDTH * n_cols)
-        height = HEADER + ROWS * ROW_HEIGHT + 0.6
-        self.fig: Figure = Figure(figsize=(width, height), dpi=DPI)
+        self.width = max(MIN_WIDTH, COLUMN_WIDTH * n_cols)
+        self.fig: Figure = Figure(figsize=(self.width, self._height(0)), dpi=DPI)
         FigureCanvasAgg(self.fig)
         self.axes: Any = self.fig.subplots(ROWS, n_cols, squeeze=False)
-        # Fixed margins instead of tight_layout / constrained layout: those measure every
-        # text box, which costs more than the drawing itself.
-        self.fig.subplots_adjust(
-            left=0.9 / width,
-            right=1 - 0.25 / width,
-            top=1 - (HEADER + 0.3) / height,
-            bottom=0.55 / height,
-            hspace=0.55,
-            wspace=0.18,
-        )
-        self._make_header(width, height)
+        self.title: Text = self.fig.text(0, 0, "", fontsize=20, weight="bold", va="top")
+        self.header: list[Text] = []
+        # Header characters per line: the figure's width less the margins, in monospace
+        # advances at FONT (72 points per inch).
+        self.chars = int((self.width - LEFT - 0.25) * 72 / (CHAR_WIDTH * FONT))
         self.lines: dict[tuple[int, int], list[Line2D]] = {}
         self.tolerance: list[Line2D] = []
         self.settling_err: list[Line2D] = []
@@ -131,22 +151,33 @@ class _Canvas:
         for ax in self.axes[ROWS - 1]:
             ax.set_xlabel("time [s]", fontsize=FONT)
 
-    def _make_header(self, width: float, height: float) -> None:
-        """The headline and HEADER_LINES empty lines of verdicts above the plots."""
-        top = 1 - 0.15 / height
-        self.title: Text = self.fig.text(0.9 / width, top, "", fontsize=20, weight="bold", va="top")
-        step = 0.19 / height
-        self.header: list[Text] = [
-            self.fig.text(
-                0.9 / width,
-                top - 0.45 / height - i * step,
-                "",
-                fontsize=FONT,
-                family="monospace",
-                va="top",
-            )
-            for i in range(HEADER_LINES)
-        ]
+    @staticmethod
+    def _height(header_lines: int) -> float:
+        return HEADLINE + HEADER_LINE * header_lines + HEADER_GAP + ROWS * ROW_HEIGHT + 0.6
+
+    def _layout(self, lines: list[tuple[str, str]]) -> None:
+        """The figure sized for its header, the header's lines placed, the plots below.
+        Fixed margins instead of tight_layout / constrained layout: those measure every
+        text box, which costs more than the drawing itself."""
+        width, height = self.width, self._height(len(lines))
+        self.fig.set_size_inches(width, height)
+        header = HEADLINE + HEADER_LINE * len(lines)
+        self.fig.subplots_adjust(
+            left=LEFT / width,
+            right=1 - 0.25 / width,
+            top=1 - (header + HEADER_GAP) / height,
+            bottom=0.55 / height,
+            hspace=0.55,
+            wspace=0.18,
+        )
+        self.title.set_position((LEFT / width, 1 - 0.15 / height))
+        while len(self.header) < len(lines):
+            self.header.append(self.fig.text(0, 0, "", fontsize=FONT, family="monospace", va="top"))
+        for i, text in enumerate(self.header):
+            content, colour = lines[i] if i < len(lines) else ("", "k")
+            text.set_position((LEFT / width, 1 - (HEADLINE + i * HEADER_LINE) / height))
+            text.set_text(content)
+            text.set_color(colour)
 
     def _make_slots(self, row: int, ax: Any) -> list[Line2D]:
         """The empty lines of one plot: rates (row 0), errors (1) or the input (2)."""
@@ -183,11 +214,7 @@ class _Canvas:
         passed = bool(report and report.get("passed"))
         self.title.set_text(verdict_view.headline(report, name))
         self.title.set_color(PASS_GREEN if passed else FAIL_RED if report else "#333333")
-        lines = _header(report, traces)
-        for i, text in enumerate(self.header):
-            content, colour = lines[i] if i < len(lines) else ("", "k")
-            text.set_text(content)
-            text.set_color(colour)
+        self._layout(_header(report, traces, self.chars))
         per = verdict_view.per_scenario(report, [t.scenario for t in traces])
         for col, t in enumerate(traces):
             tolerance = verdict_view.rate_tolerance(t.scenario, per[t.scenario])
@@ -198,6 +225,8 @@ class _Canvas:
             self._set_labels(col, t)
             settle = _runs(t.settling) if t.settling is not None else []
             self._shade_and_scale(col, t, settle, tolerance)
+            self._mark(col, per[t.scenario])
+            self._keep_on_scale(col, t)
             self._legends(col, has_settling=bool(settle), has_singular=bool(t.excluded.any()))
         return self.fig
 
@@ -272,6 +301,54 @@ class _Canvas:
             ax_err = self.axes[1, col]
             lo, hi = ax_err.get_ylim()
             ax_err.set_ylim(min(lo, tolerance / 10), max(hi, tolerance * 10))
+
+    def _mark(self, col: int, lines: Sequence[verdict_view.VerdictLine]) -> None:
+        """The moments this scenario's verdicts name (TIME_MARKS), as vertical lines on
+        every plot of its column, named in the input plot's legend (the one with room)."""
+        for v in lines:
+            for i, (key, label) in enumerate(TIME_MARKS.items()):
+                t = v.details.get(key)
+                if not isinstance(t, int | float) or not np.isfinite(t):
+                    continue
+                for row, ax in enumerate(self.axes[:, col]):
+                    lo, hi = ax.get_xlim()  # a diverged run ends before its marks
+                    ax.set_xlim(min(lo, t), max(hi, t + 0.02 * (hi - lo)))
+                    self.spans.append(
+                        ax.axvline(
+                            t,
+                            color=FAIL_RED if key == "diverged_at_time" else MARK,
+                            lw=1.0,
+                            ls=(":", "--")[i % 2],
+                            label=f"{label} (t = {t:.4g} s)" if row == ROWS - 1 else "_",
+                        )
+                    )
+
+    def _keep_on_scale(self, col: int, t: Trace) -> None:
+        """A rate axis keeps the predicted range when the simulated rate leaves it by
+        OFF_SCALE (a diverged run), and says how far off the simulated rate went."""
+        if not t.rates:
+            return
+        ax = self.axes[0, col]
+        predicted = np.concatenate([r.predicted for r in t.rates])
+        simulated = np.concatenate([r.simulated for r in t.rates])
+        scale = float(np.nanmax(np.abs(predicted), initial=0.0))
+        finite = simulated[np.isfinite(simulated)]
+        peak = float(np.max(np.abs(finite), initial=0.0))
+        if scale > 0 and (peak > OFF_SCALE * scale or finite.size < simulated.size):
+            ax.set_ylim(-1.5 * scale, 1.5 * scale)
+            self.spans.append(
+                ax.text(
+                    0.99,
+                    0.95,
+                    f"simulated off scale: peak |rate| {peak:.3g}"
+                    + (", non-finite values" if finite.size < simulated.size else ""),
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=FONT,
+                    color=FAIL_RED,
+                )
+            )
 
     def _legends(self, col: int, *, has_settling: bool, has_singular: bool) -> None:
         """Legends above each plot (off the data); span labels only where spans exist."""

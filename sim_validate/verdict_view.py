@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["VerdictLine", "headline", "markdown", "per_scenario", "rate_tolerance"]
@@ -36,6 +36,7 @@ class VerdictLine:
     cause: str | None
     coverage: Mapping[str, Any] | None
     findings: tuple[str, ...]
+    details: Mapping[str, Any] = field(default_factory=dict)  # the verdict's other figures
 
     @property
     def word(self) -> str:
@@ -64,6 +65,9 @@ def _num(v: Any) -> str:
     return f"{v:.2g}" if abs(v) < 1e-3 or abs(v) >= 1e4 else f"{v:.3g}"
 
 
+_SHOWN = ("passed", "error", "tolerance", "unit", "cause", "coverage", "findings")
+
+
 def _line(name: str, v: Mapping[str, Any]) -> VerdictLine:
     coverage = v.get("coverage")
     return VerdictLine(
@@ -75,6 +79,7 @@ def _line(name: str, v: Mapping[str, Any]) -> VerdictLine:
         cause=str(v["cause"]) if v.get("cause") else None,
         coverage=coverage if isinstance(coverage, Mapping) else None,
         findings=tuple(str(f) for f in v.get("findings", ())),
+        details={k: x for k, x in v.items() if k not in _SHOWN},
     )
 
 
