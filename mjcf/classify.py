@@ -20,11 +20,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from analytic.cylinder_crank import CylinderCrank
-from analytic.four_bar import FourBar
-from analytic.slider_crank import SliderCrank
 from mjcf.constraints import FloatArray
-from mjcf.loop_geometry import Classified, Plane, measure_series, measure_simple
+from mjcf.kind_measures import Plane
+from mjcf.kinds import KINDS
+from mjcf.loop_geometry import Classified, measure_series, measure_simple
 from mjcf.tree import Cycle, LoopPath, Pin
 
 # Hand-written models carry 4-6 digits: an axis off the plane normal by up to ~1e-6 (sine)
@@ -70,33 +69,40 @@ def _normal(pins: list[Pin]) -> FloatArray | str:
 
 
 def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cycle] | str:
-    """The kind of one loop and its cycle normalised for that kind, or why not. In a
-    `series` a four-bar's crank is the pivot it shares, oriented by the caller."""
+    """The kind of one loop and its cycle normalised to the kind's signature, or why not:
+    the cycle of joint types (a connect closes a hinge) read either way round must be a
+    kind's; where both ways match, the way whose input pin is an actuated joint. In a
+    `series` a loop's crank is the pivot it shares, oriented by the caller."""
     types = [p.type for p in path.pins]
     bad = [t for t in types if t not in ("hinge", "slide", "cut")]
     if bad:
         return f"a {bad[0]} joint on the loop (only hinges and slides make a planar chain)"
     if path.multi_joint_bodies:
         return "a body carrying more than one joint of the loop"
-    if len(types) != 4:
-        return f"{len(types)} pins and slides (the cut included); the chains known have 4"
     cycle = Cycle(path.pins, path.links, path)
-    slides = [i for i, t in enumerate(types) if t == "slide"]
-    if not slides and series:
-        return FourBar.kind, cycle
-    if not slides:
-        grounded = [p.joint for p in (path.pins[0], path.pins[3]) if p.joint in actuated]
-        if len(grounded) != 1:
+    read = tuple("hinge" if t == "cut" else t for t in types)
+    for kind, record in KINDS.items():
+        sig = record.signature
+        ways = [c for c, r in ((cycle, read), (cycle.reversed(), read[::-1])) if r == sig.joints]
+        if not ways:
+            continue
+        if series or len(ways) == 1:
+            return kind, ways[0]
+        driven = [c for c in ways if c.pins[sig.input_pin].joint in actuated]
+        if len(driven) != 1:
             return (
-                "four hinges, but not exactly one actuated hinge on the ground to tell the "
-                "crank (the input) from the rocker"
+                f"a {kind} ({', '.join(types)}), but not exactly one actuated joint where its "
+                f"input ({sig.points[sig.input_pin] or 'the slide'}) can be, to tell which way "
+                f"round it is driven (its input from its output): put the actuator on one"
             )
-        return FourBar.kind, cycle if path.pins[0].joint in actuated else cycle.reversed()
-    if len(slides) > 1:
-        return f"{len(slides)} slides on one loop"
-    if slides[0] in (1, 2):  # between two hinges, neither on the ground
-        return CylinderCrank.kind, cycle if slides[0] == 2 else cycle.reversed()
-    return SliderCrank.kind, cycle if slides[0] == 3 else cycle.reversed()
+        return kind, driven[0]
+    known = "; ".join(
+        f"{k}: {', '.join(r.signature.joints)}" for k, r in KINDS.items() if r.signature.joints
+    )
+    return (
+        f"a cycle of {len(types)} pins ({', '.join(types)}, the cut included); the loops "
+        f"known: {known}"
+    )
 
 
 def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -> Classified | str:
@@ -121,9 +127,7 @@ def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -
     for normal in (n, -n):
         plane = Plane(normal)
         found = (
-            measure_simple(*shapes[0], plane, model)
-            if len(paths) == 1
-            else measure_series(shapes, plane, model)
+            measure_simple(*shapes[0], plane) if len(paths) == 1 else measure_series(shapes, plane)
         )
         if isinstance(found, Classified):
             scale = max(abs(v) for k, v in found.parameters.items() if k != "alpha")

@@ -3,11 +3,12 @@
 A record names the kind's analytic chain and parameters (with units and which link each
 is), its default branch, how the builder lays out its model (`mjcf.topologies`) and names
 its input servo, how its parameters are measured back from a compiled model
-(`mjcf.measure`), the ranges its design sweeps draw from (`mjcf.design_ranges`), and the
-scenarios run on it beyond the stroke. Every caller (builder, loader, measurement, sweep,
-harness, CLI) reads the record; none branches on a kind's name. Adding a kind is one
-analytic module, its topology and measurer functions, and one record here (a test checks
-that every record is complete and every bundled model names a kind).
+(`mjcf.kind_measures`) and recognised (its `Signature`), the ranges its design sweeps draw
+from (`mjcf.design_ranges`), and the scenarios run on it beyond the stroke. Every caller
+(builder, loader, measurement, recognition, sweep, harness, CLI) reads the record; none
+branches on a kind's name. Adding a kind is one analytic module, its topology and measurer
+functions, and one record here (a test checks that every record is complete and every
+bundled model names a kind).
 
 The records import nothing of MuJoCo: topology and measurer are resolved on first call,
 so listing the kinds (the CLI's help) does not load the engine.
@@ -26,7 +27,7 @@ from analytic.chain import Chain
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
-from analytic.series import Series
+from analytic.series import SECOND_PREFIX, Series
 from analytic.slider_crank import SliderCrank
 from mjcf import design_ranges
 from mjcf.design_ranges import ParameterRanges
@@ -59,6 +60,30 @@ class LazyFunction:
 
 
 @dataclass(frozen=True)
+class Signature:
+    """How a kind's loop is recognised in a model (`mjcf.classify`) and named: its pins in
+    cycle order from the ground, each a joint type (a connect closes a loop at a hinge),
+    the analytic point at each, the coordinate of the link between pins i and i + 1 ("" for
+    a link that does not turn), which pin is the input, and the role of the joint measuring
+    each coordinate. A series names instead the kinds of its two loops (the first drives
+    the second through its crank)."""
+
+    joints: tuple[str, ...] = ()
+    points: tuple[str, ...] = ()
+    links: tuple[str, ...] = ()
+    input_pin: int = -1
+    roles: Mapping[str, str] = field(default_factory=dict)
+    parts: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        n = len(self.joints)
+        if (len(self.points), len(self.links) + 1 if n else 0) != (n, n) or (
+            n and not 0 <= self.input_pin < n
+        ):
+            raise ValueError(f"inconsistent signature {self}")
+
+
+@dataclass(frozen=True)
 class KindRecord:
     """Everything about one chain kind (module docstring)."""
 
@@ -69,8 +94,9 @@ class KindRecord:
     default_branch: Any  # +1 / -1, or a pair for chains in series
     topology: LazyFunction  # mjcf.topologies: (Assembly, stroke) -> bodies, joints, loops
     actuator: str  # name of the builder's servo on the input joint
-    measure: LazyFunction  # mjcf.measure: probe -> (parameters, input, origin, angle)
+    measure: LazyFunction  # mjcf.kind_measures: (cycles, plane) -> CycleMeasure
     ranges: ParameterRanges  # what the design sweeps draw
+    signature: Signature  # how recognition finds and names it
     scenarios: tuple[str, ...] = field(default=())  # scenarios beyond the stroke
 
     @property
@@ -85,6 +111,10 @@ def _excavator(p: Mapping[str, float]) -> Chain[Any]:
         p["alpha"],
         kind="excavator",
     )
+
+
+_CYLINDER_CRANK_ROLES = {"s": "input", "theta2": "crank", "theta4": "cylinder_pivot"}
+_FOUR_BAR_ROLES = {"theta2": "input", "theta3": "coupler", "theta4": "output"}
 
 
 def _m(description: str) -> Parameter:
@@ -107,8 +137,15 @@ KINDS: dict[str, KindRecord] = {
             default_branch=1,
             topology=LazyFunction("mjcf.topologies", "cylinder_crank"),
             actuator="cylinder",
-            measure=LazyFunction("mjcf.measure", "measure_cylinder_crank"),
+            measure=LazyFunction("mjcf.kind_measures", "measure_cylinder_crank"),
             ranges=design_ranges.CYLINDER_CRANK,
+            signature=Signature(
+                joints=("hinge", "hinge", "slide", "hinge"),
+                points=("R", "Q", "", "P"),
+                links=("theta2", "theta4", "theta4"),  # crank, piston, barrel
+                input_pin=2,
+                roles=_CYLINDER_CRANK_ROLES,
+            ),
             scenarios=(DEAD_CENTRE,),
         ),
         KindRecord(
@@ -124,8 +161,15 @@ KINDS: dict[str, KindRecord] = {
             default_branch=1,
             topology=LazyFunction("mjcf.topologies", "four_bar"),
             actuator="crank_motor",
-            measure=LazyFunction("mjcf.measure", "measure_four_bar"),
+            measure=LazyFunction("mjcf.kind_measures", "measure_four_bar"),
             ranges=design_ranges.FOUR_BAR,
+            signature=Signature(
+                joints=("hinge",) * 4,
+                points=("O2", "A", "B", "O4"),
+                links=("theta2", "theta3", "theta4"),  # crank, coupler, rocker
+                input_pin=0,
+                roles=_FOUR_BAR_ROLES,
+            ),
         ),
         KindRecord(
             name=SliderCrank.kind,
@@ -139,8 +183,15 @@ KINDS: dict[str, KindRecord] = {
             default_branch=1,
             topology=LazyFunction("mjcf.topologies", "slider_crank"),
             actuator="slider_drive",
-            measure=LazyFunction("mjcf.measure", "measure_slider_crank"),
+            measure=LazyFunction("mjcf.kind_measures", "measure_slider_crank"),
             ranges=design_ranges.SLIDER_CRANK,
+            signature=Signature(
+                joints=("hinge", "hinge", "hinge", "slide"),
+                points=("O", "A", "B", ""),
+                links=("theta2", "theta3", ""),  # crank, rod, slider
+                input_pin=3,
+                roles={"x": "input", "theta2": "crank", "theta3": "coupler"},
+            ),
         ),
         KindRecord(
             name="excavator",
@@ -163,8 +214,16 @@ KINDS: dict[str, KindRecord] = {
             default_branch=(1, -1),
             topology=LazyFunction("mjcf.topologies", "excavator"),
             actuator="bucket_cylinder",
-            measure=LazyFunction("mjcf.measure", "measure_excavator"),
+            measure=LazyFunction("mjcf.kind_measures", "measure_series"),
             ranges=design_ranges.EXCAVATOR,
+            signature=Signature(
+                roles={
+                    **_CYLINDER_CRANK_ROLES,
+                    **{SECOND_PREFIX + k: v for k, v in _FOUR_BAR_ROLES.items()},
+                    SECOND_PREFIX + "theta2": "crank",
+                },
+                parts=(CylinderCrank.kind, FourBar.kind),
+            ),
         ),
     )
 }

@@ -25,9 +25,11 @@ from analytic.errors import SimValidateError
 from analytic.series import SECOND_PREFIX
 from mjcf.constraints import FloatArray, loop_residual
 from mjcf.errors import ModelGeometryError, names_list
+from mjcf.kind_measures import Plane
 from mjcf.kinds import kind_record, make_chain
 from mjcf.loader import LoadedModel
 from mjcf.metadata import ModelMetadata
+from mjcf.tree import Cycle, loop_path
 
 # Geometry agreement [m] (and [rad] for angles): measured link lengths vs declared ones,
 # and the loop residual at analytic poses over the stroke. Correct models (builder output,
@@ -47,7 +49,7 @@ class MeasuredGeometry:
     branch: Any  # the branch whose analytic points match the model's (None if none does)
     branch_error: float  # max distance of the model's points from that branch's [m]
     loop_residual: float  # max |efc_pos| of the equality rows at qpos0 [m]
-    off_plane: float  # largest distance of a used anchor or site from the plane [m]
+    off_plane: float  # spread of the hinge pins' depths along the normal [m] (reported)
     axis_tilt: float  # largest sine of a hinge axis off the normal, or a slide off the plane
     input_unit: str  # unit of initial_input: "m" or "rad"
     points: dict[str, FloatArray]  # measured points in the chain's frame, shape (2,) [m]
@@ -69,14 +71,6 @@ class Mismatch(NamedTuple):
                 f"{self.measured:.9g} {self.unit} (off by {diff:+.3g} {self.unit})"
             )
         return f"{self.parameter}: declared {self.declared!r}, measured {self.measured!r}"
-
-
-def _angle(v: FloatArray) -> float:
-    return math.atan2(float(v[1]), float(v[0]))
-
-
-def _cross(a: FloatArray, b: FloatArray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
 
 
 def plane_basis(normal: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -103,135 +97,48 @@ def plane_normal(model: mujoco.MjModel, data: mujoco.MjData, md: ModelMetadata) 
     return total / norm if norm > 0 else np.array([0.0, -1.0, 0.0])
 
 
-class _Probe:
-    """Plane positions of a model's anchors, axes and sites at qpos0."""
-
-    def __init__(self, model: mujoco.MjModel, md: ModelMetadata) -> None:
-        self.model, self.md = model, md
-        self.data = mujoco.MjData(model)
-        mujoco.mj_forward(model, self.data)
-        self.off_plane = 0.0
-        self.normal = plane_normal(model, self.data, md)
-        self.e1, self.e2 = plane_basis(self.normal)
-        hinges = [
-            int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.joint)) for j in md.joints
-        ]
-        hinges = [i for i in hinges if i >= 0]
-        # The plane passes through the first mapped joint's anchor (the builder's: y = 0).
-        self.level = float(self.data.xanchor[hinges[0]] @ self.normal) if hinges else 0.0
-
-    def _plane(self, v: FloatArray, *, direction: bool = False) -> FloatArray:
-        """A point (or, with `direction`, a vector) in plane coordinates (e1, e2)."""
-        if not direction:
-            self.off_plane = max(self.off_plane, abs(float(v @ self.normal) - self.level))
-        return np.array([v @ self.e1, v @ self.e2], dtype=np.float64)
-
-    def _joint(self, coordinate: str) -> int:
-        try:
-            name = self.md.joint_for(coordinate).joint
-        except KeyError:
-            mapped = [j.coordinate for j in self.md.joints]
-            raise ModelGeometryError(
-                f"no joint is mapped to coordinate {coordinate!r}, which measuring a "
-                f"{self.md.kind} needs; mapped coordinates: {names_list(mapped)}"
-            ) from None
-        return int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name))
-
-    def anchor(self, coordinate: str) -> FloatArray:
-        """Where the joint of `coordinate` turns (a hinge's anchor)."""
-        return self._plane(self.data.xanchor[self._joint(coordinate)])
-
-    def axis(self, coordinate: str) -> FloatArray:
-        """Unit direction of the slide of `coordinate`, in the plane."""
-        axis = self._plane(self.data.xaxis[self._joint(coordinate)], direction=True)
-        return np.asarray(axis / np.linalg.norm(axis), dtype=np.float64)
-
-    def site(self, point: str, *, on: str | None = None) -> FloatArray:
-        """The site standing for `point`: of the sites naming it (metadata.sites and the
-        loops' two sides), the one on the body of the joint of coordinate `on`, if any."""
-        names = [self.md.sites[point]] if point in self.md.sites else []
-        names += [s for lp in self.md.loops if lp.point == point for s in (lp.site1, lp.site2)]
-        if not names:
-            raise ModelGeometryError(
-                f"the metadata names no site for point {point!r}, which measuring a "
-                f"{self.md.kind} needs; points with sites: {names_list(self.md.sites)}"
-            )
-        ids = [int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, n)) for n in names]
-        if on is not None:
-            body = int(self.model.jnt_bodyid[self._joint(on)])
-            ids = [i for i in ids if int(self.model.site_bodyid[i]) == body] or ids
-        return self._plane(self.data.site_xpos[ids[0]])
+def _cycles(model: mujoco.MjModel, data: mujoco.MjData, md: ModelMetadata) -> tuple[Cycle, ...]:
+    """The metadata's loops as cycles normalised to the kind's signature (a series: one per
+    part, in order), each turned so that its cut sits where the metadata says it is cut."""
+    sig = kind_record(md.kind).signature
+    parts = [(kind_record(k).signature, SECOND_PREFIX * i) for i, k in enumerate(sig.parts)]
+    parts = parts or [(sig, "")]
+    cycles: list[Cycle | None] = [None] * len(parts)
+    for lp in md.loops:
+        eq = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, lp.equality))
+        path = loop_path(model, data, eq)
+        for i, (part, prefix) in enumerate(parts):
+            names = [prefix + p if p else "" for p in part.points]
+            if lp.point not in names:
+                continue
+            if len(path.pins) != len(names):
+                raise ModelGeometryError(
+                    f"the loop closed by {lp.equality!r} has {len(path.pins)} pins (the cut "
+                    f"included) but a {md.kind}'s has {len(names)}: the model is not the chain "
+                    "its metadata declares"
+                )
+            cycle = Cycle(path.pins, path.links, path)
+            cut = next(k for k, p in enumerate(path.pins) if p.joint < 0)
+            cycles[i] = cycle if cut == names.index(lp.point) else cycle.reversed()
+    if any(c is None for c in cycles):
+        raise ModelGeometryError(
+            f"the metadata's loops ({names_list([lp.point for lp in md.loops])}) do not close "
+            f"every loop of a {md.kind}: name the connect of each"
+        )
+    return tuple(c for c in cycles if c is not None)
 
 
-# --- per kind: (parameters, input, frame origin, frame angle) ----------------------
-
-Measured = tuple[dict[str, float], float, FloatArray, float]
-
-
-def measure_cylinder_crank(p: _Probe, prefix: str = "") -> Measured:
-    """l1 = |RP|, l2 = |RQ| (Q on the crank), e = (Q - P) . m and s = (Q - P) . u
-    (Q on the piston), u the slide axis, m = u turned by -90 deg (analytic.cylinder_crank)."""
-    r, pp = p.anchor("theta2"), p.anchor("theta4")
-    q_crank, q_piston = p.site("Q", on="theta2"), p.site("Q", on="s")
-    params, s, _ = cylinder_crank_parameters(r, pp, q_crank, q_piston, p.axis("s"))
-    return params, s, r, _angle(pp - r)
-
-
-def cylinder_crank_parameters(
-    r: FloatArray, pp: FloatArray, q_crank: FloatArray, q_piston: FloatArray, u: FloatArray
-) -> tuple[dict[str, float], float, FloatArray]:
-    """(l1, l2, e), the throw s and the oriented slide direction from the plane points:
-    crank pivot R, cylinder pivot P, the pin Q on the crank and on the piston, the slide's
-    unit direction u (also `mjcf.loop_geometry`'s measurement of a recognised chain)."""
-    # The throw s >= 0 runs from P's side towards Q: the axis as written may point either
-    # way (a slide on the barrel instead of the rod, or axis reversed), u is oriented.
-    u = -u if float((q_piston - pp) @ u) < 0 else u
-    m = np.array([u[1], -u[0]])
-    params = {
-        "l1": float(np.linalg.norm(pp - r)),
-        "l2": float(np.linalg.norm(q_crank - r)),
-        "e": float((q_piston - pp) @ m),
-    }
-    return params, float((q_piston - pp) @ u), u
-
-
-def measure_four_bar(p: _Probe, prefix: str = "", o2: FloatArray | None = None) -> Measured:
-    """l1 = |O2 O4|, l2 = |O2 A|, l3 = |AB| (B on the coupler), l4 = |O4 B| (B on the
-    rocker); theta2 from the ground line O2 -> O4."""
-    o2 = p.anchor(prefix + "theta2") if o2 is None else o2
-    o4, a = p.anchor(prefix + "theta4"), p.anchor(prefix + "theta3")
-    b_c = p.site(prefix + "B", on=prefix + "theta3")
-    b_r = p.site(prefix + "B", on=prefix + "theta4")
-    params = {
-        prefix + "l1": float(np.linalg.norm(o4 - o2)),
-        prefix + "l2": float(np.linalg.norm(a - o2)),
-        prefix + "l3": float(np.linalg.norm(b_c - a)),
-        prefix + "l4": float(np.linalg.norm(b_r - o4)),
-    }
-    ground = _angle(o4 - o2)
-    return params, wrap(_angle(a - o2) - ground), o2, ground
-
-
-def measure_slider_crank(p: _Probe) -> Measured:
-    """l2 = |OA|, l3 = |AB| (B on the rod); with u the slide axis, x = (B - O) . u and the
-    signed e = u x (B - O) (B on the slider)."""
-    o, a = p.anchor("theta2"), p.anchor("theta3")
-    b_rod, b_slider = p.site("B", on="theta3"), p.site("B", on="x")
-    u = p.axis("x") * p.md.joint_for("x").sign  # x = sign * qpos + offset runs along u
-    params = {
-        "l2": float(np.linalg.norm(a - o)),
-        "l3": float(np.linalg.norm(b_rod - a)),
-        "e": _cross(u, b_slider - o),
-    }
-    return params, float((b_slider - o) @ u), o, _angle(u)
-
-
-def measure_excavator(p: _Probe) -> Measured:
-    """The cylinder crank, then the four-bar about the same pivot R; alpha = the angle
-    from R -> P to R -> O4."""
-    first, s, r, ground = measure_cylinder_crank(p)
-    second, _, _, ground2 = measure_four_bar(p, SECOND_PREFIX, o2=r)
-    return {**first, **second, "alpha": wrap(ground2 - ground)}, s, r, ground
+def _off_plane(cycles: tuple[Cycle, ...], normal: FloatArray) -> float:
+    """The spread of the hinge pins' depths along the normal [m] (reported only: along
+    parallel hinge axes a pin's depth does not move the planar chain)."""
+    depths = [
+        float(v @ normal)
+        for c in cycles
+        for p in c.pins
+        if p.type != "slide"
+        for v in (p.before, p.after)
+    ]
+    return max(depths) - min(depths)
 
 
 def nearest_branch(
@@ -254,12 +161,21 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     """The chain `loaded` really is at qpos0 (module docstring). ModelGeometryError when
     the model lacks a joint or site the measurement needs or measures as no chain."""
     md = loaded.metadata
-    probe = _Probe(loaded.model, md)
-    params, x0, origin, ground = kind_record(md.kind).measure(probe)
+    model = loaded.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    normal = plane_normal(model, data, md)
+    plane = Plane(normal)
+    cycles = _cycles(model, data, md)
+    found = kind_record(md.kind).measure(cycles, plane)
+    if isinstance(found, str):
+        raise ModelGeometryError(f"the model measures as no {md.kind}: {found}")
+    params, x0, origin, ground = found.parameters, found.initial_input, found.origin, found.angle
     c, s = math.cos(-ground), math.sin(-ground)
     points = {}
-    for point in md.sites:
-        v = probe.site(point) - origin
+    for point, site in md.sites.items():
+        sid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site))
+        v = plane.p(data.site_xpos[sid]) - origin
         points[point] = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
     declared = md.parameters
     same = set(params) == set(declared) and all(
@@ -277,18 +193,18 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     tilt = 0.0  # hinge axes must be normal to the plane, slide axes in it
     for j in md.joints:
         jid = int(mujoco.mj_name2id(loaded.model, mujoco.mjtObj.mjOBJ_JOINT, j.joint))
-        axis = probe.data.xaxis[jid]
+        axis = data.xaxis[jid]
         if int(loaded.model.jnt_type[jid]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            tilt = max(tilt, float(np.linalg.norm(np.cross(axis, probe.normal))))
+            tilt = max(tilt, float(np.linalg.norm(np.cross(axis, normal))))
         else:
-            tilt = max(tilt, abs(float(axis @ probe.normal)))
+            tilt = max(tilt, abs(float(axis @ normal)))
     return MeasuredGeometry(
         parameters=params,
         initial_input=x0,
         branch=branch,
         branch_error=branch_err,
-        loop_residual=loop_residual(probe.data),
-        off_plane=probe.off_plane,
+        loop_residual=loop_residual(data),
+        off_plane=_off_plane(cycles, normal),
         axis_tilt=tilt,
         input_unit=chain.input_unit,
         points=points,
@@ -319,7 +235,6 @@ def compare_geometry(
     for name, value in (
         ("loop_residual", measured.loop_residual),
         ("branch_error", measured.branch_error),
-        ("off_plane", measured.off_plane),
         ("axis_tilt", measured.axis_tilt),
     ):
         if not value <= tol:

@@ -84,6 +84,7 @@ class Pin:
     before: FloatArray  # the pin's point on the link before it in the cycle, world [m]
     after: FloatArray  # ... on the link after it (the same point for a joint)
     axis: FloatArray  # world unit axis (hinge, slide); zeros for the cut
+    forward: bool = True  # the joint's child lies after it in the cycle (its parent before)
 
 
 @dataclass(frozen=True)
@@ -141,9 +142,10 @@ def loop_path(model: mujoco.MjModel, data: mujoco.MjData, eq: int) -> LoopPath:
     ground = {top}
     multi: list[int] = []
 
-    def pin(j: int) -> Pin:
+    def pin(j: int, forward: bool) -> Pin:
         point = np.array(data.xanchor[j])
-        return Pin(j, JOINT_TYPES[int(model.jnt_type[j])], point, point, np.array(data.xaxis[j]))
+        jtype = JOINT_TYPES[int(model.jnt_type[j])]
+        return Pin(j, jtype, point, point, np.array(data.xaxis[j]), forward)
 
     current: set[int] = ground  # side 1, from the ground down to body1
     for body in path_down(model, top, b1):
@@ -155,7 +157,7 @@ def loop_path(model: mujoco.MjModel, data: mujoco.MjData, eq: int) -> LoopPath:
             continue
         if current is not ground:
             links.append(frozenset(current))
-        pins.extend(pin(j) for j in js)
+        pins.extend(pin(j, True) for j in js)
         current = {body}
     if current is not ground:
         links.append(frozenset(current))
@@ -168,7 +170,7 @@ def loop_path(model: mujoco.MjModel, data: mujoco.MjData, eq: int) -> LoopPath:
             multi.append(body)
         if js:
             links.append(frozenset(current))
-            pins.extend(pin(j) for j in reversed(js))
+            pins.extend(pin(j, False) for j in reversed(js))
             current = set()
     ground |= current  # (body1 or body2 the ground itself: the cut is next to the ground)
     return LoopPath(
@@ -191,10 +193,18 @@ class Cycle:
     path: LoopPath
 
     def reversed(self) -> Cycle:
-        pins = tuple(replace(p, before=p.after, after=p.before) for p in reversed(self.pins))
+        pins = tuple(
+            replace(p, before=p.after, after=p.before, forward=not p.forward)
+            for p in reversed(self.pins)
+        )
         return Cycle(pins, tuple(reversed(self.links)), self.path)
 
     def link_of(self, body: int) -> int:
         if body in self.path.ground_link:
             return -1
         return next(i for i, link in enumerate(self.links) if body in link)
+
+    def sides(self, i: int) -> tuple[int, int]:
+        """(parent link, child link) of joint pin i: indices into links, -1 the ground."""
+        before, after = i - 1, i if i < len(self.links) else -1
+        return (before, after) if self.pins[i].forward else (after, before)

@@ -55,7 +55,7 @@ def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str,
 @pytest.mark.parametrize(
     ("edit", "match"),
     [
-        (lambda t: t, "5 pins and slides"),
+        (lambda t: t, "a cycle of 5 pins"),
         (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'), "not parallel"),
         (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" type="ball"'), "ball joint"),
     ],
@@ -74,7 +74,7 @@ def test_unknown_loops_are_reported_not_guessed(edit: object, match: str) -> Non
 def test_four_bar_without_an_actuated_crank_is_not_guessed(bundled_texts: dict[str, str]) -> None:
     text = re.sub(r"\n *<actuator>.*?</actuator>", "", bundled_texts["four-bar"], flags=re.S)
     rec = recognise(mujoco.MjSpec.from_string(text))
-    assert rec.chains == () and "tell the crank" in rec.unrecognised[0].found
+    assert rec.chains == () and "which way round it is driven" in rec.unrecognised[0].found
 
 
 LINKAGE = """<mujoco>
