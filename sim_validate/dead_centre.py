@@ -83,6 +83,12 @@ def unreachable(subject: Subject) -> str:
     chain = cast(CylinderCrank, subject.chain)
     dead = meta.branch * math.pi
     theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
+    crank = meta.joint_for(chain.output_name)
+    if crank.relative_to:  # a tree cut at the crank's ground pivot: no joint turns it alone
+        return (
+            f"no joint turns the crank on the ground (joint {crank.joint!r} measures "
+            f"{chain.output_name} - {crank.relative_to}), so the crank cannot be driven alone"
+        )
     need = {
         meta.joint_for(chain.output_name).joint: sorted((theta0, 2 * dead - theta0)),
         meta.input_joint: sorted((meta.initial_input, float(chain.throw(dead)))),

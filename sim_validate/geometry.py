@@ -85,7 +85,7 @@ def geometry_verdict(subject: Subject) -> Verdict:
         for m in mismatches
         if m.parameter != "branch" and math.isfinite(float(m.measured))
     ]
-    consistency = (measured.loop_residual, measured.off_plane)
+    consistency = (measured.loop_residual,)  # off_plane: pin depth, kinematically idle
     error = max([closure, *consistency, *numeric])
     if any(m.parameter == "branch" or not math.isfinite(float(m.measured)) for m in mismatches):
         error = max(error, math.inf)

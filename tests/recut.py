@@ -152,6 +152,7 @@ def write(loop: PlanarLoop, cut: int, *, form: str, ctrlrange: tuple[float, floa
   <option timestep="0.001" gravity="0 0 0"/>
   <worldbody>{world}
   </worldbody>
+  <default><equality solref="-1.5e6 -500" solimp="0.9999 0.9999 0.001 0.5 2"/></default>
   <equality>{connect}</equality>
   <actuator><position name="drive" joint="{driven}_pin" kp="1000" ctrlrange="{lo!r} {hi!r}"/></actuator>
 </mujoco>
