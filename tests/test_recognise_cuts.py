@@ -18,7 +18,7 @@ from sim_validate.validate import validate_file
 from tests import recut
 
 # [m]: recognised parameters against the analytic chain the model was written from.
-# Measured: at most 4.4e-16 m over the 18 variants (round-off of the body frames' sums).
+# Measured: at most 7.8e-16 m over the 18 variants (round-off of the body frames' sums).
 SAME_TOL = 1e-12
 
 LOOPS = {
