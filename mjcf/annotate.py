@@ -51,7 +51,7 @@ def describe(rec: Recognition) -> str:
         free = ", ".join(f"{f.body} ({f.type} {f.joint})" for f in rec.free_inputs)
         text += f"; {k} free input{'s' if k != 1 else ''}: {free}"
     lines = [text, f"mobility {rec.mobility} (chains and free inputs: {rec.expected_mobility})"]
-    lines += [f"loop {u.equality!r} not recognised: {u.found}" for u in rec.unrecognised]
+    lines += [f"loop {u.equality!r} not judged ({u.reason}): {u.found}" for u in rec.unrecognised]
     lines += [f"{c.name}: {note}" for c in rec.chains for note in c.findings]
     lines += list(rec.findings)
     return "\n".join(lines)
@@ -91,7 +91,18 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
             for f in rec.free_inputs
         ],
         "unrecognised": [
-            {"equality": u.equality, "ground": u.ground, "found": u.found} for u in rec.unrecognised
+            {"equality": u.equality, "ground": u.ground, "reason": u.reason, "found": u.found}
+            for u in rec.unrecognised
+        ],
+        "loops": [
+            {
+                "equality": lp.equality,
+                "status": "judged" if lp.judged else "not judged",
+                "chain": lp.chain or None,
+                "reason": lp.reason or None,
+                "found": lp.found or None,
+            }
+            for lp in rec.loops
         ],
         "welded": list(rec.welded),
         "mobility": rec.mobility,

@@ -17,6 +17,8 @@ a hinge between parent link a and child link b measures angle(b) - angle(a), whi
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 
@@ -33,6 +35,17 @@ AXIS_TOL = 1e-6
 # round-off, or (site form, hand-written digits) to the loop's gap, ~1e-6 of its size; a
 # wrong branch or a chain the analytic form cannot hold is off by a link length.
 POINT_TOL = 1e-4  # relative to the chain's largest length
+
+
+SPATIAL, UNKNOWN = "spatial", "unknown topology"  # why a loop is not judged
+
+
+class Refused(NamedTuple):
+    """A loop (or group of loops) that is no known chain: why (SPATIAL or UNKNOWN), and
+    what was found, in words."""
+
+    reason: str
+    found: str
 
 
 def describe_loop(path: LoopPath, model: mujoco.MjModel) -> str:
@@ -52,23 +65,23 @@ def describe_loop(path: LoopPath, model: mujoco.MjModel) -> str:
     return f"on {name(mujoco.mjtObj.mjOBJ_BODY, path.ground)!r}: " + " - ".join(words)
 
 
-def _normal(pins: list[Pin]) -> FloatArray | str:
+def _normal(pins: list[Pin]) -> FloatArray | Refused:
     hinges = [p.axis for p in pins if p.type == "hinge"]
     if not hinges:
-        return "no hinge"
+        return Refused(UNKNOWN, "no hinge")
     n0 = hinges[0] / np.linalg.norm(hinges[0])
     votes = sum(1 if float(a @ n0) > 0 else -1 for a in hinges)
     n = n0 if votes >= 0 else -n0
     for a in hinges:
         if float(np.linalg.norm(np.cross(a, n))) > AXIS_TOL:
-            return "hinge axes that are not parallel (a spatial chain)"
+            return Refused(SPATIAL, "hinge axes that are not parallel (a spatial chain)")
     for p in pins:
         if p.type == "slide" and abs(float(p.axis @ n)) > AXIS_TOL:
-            return "a slide axis off the plane of the hinges"
+            return Refused(SPATIAL, "a slide axis off the plane of the hinges")
     return np.asarray(n, dtype=np.float64)
 
 
-def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cycle] | str:
+def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cycle] | Refused:
     """The kind of one loop and its cycle normalised to the kind's signature, or why not:
     the cycle of joint types (a connect closes a hinge) read either way round must be a
     kind's; where both ways match, the way whose input pin is an actuated joint. In a
@@ -76,9 +89,11 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
     types = [p.type for p in path.pins]
     bad = [t for t in types if t not in ("hinge", "slide", "cut")]
     if bad:
-        return f"a {bad[0]} joint on the loop (only hinges and slides make a planar chain)"
+        return Refused(
+            SPATIAL, f"a {bad[0]} joint on the loop (only hinges and slides make a planar chain)"
+        )
     if path.multi_joint_bodies:
-        return "a body carrying more than one joint of the loop"
+        return Refused(UNKNOWN, "a body carrying more than one joint of the loop")
     cycle = Cycle(path.pins, path.links, path)
     read = tuple("hinge" if t == "cut" else t for t in types)
     for kind, record in KINDS.items():
@@ -90,36 +105,45 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
             return kind, ways[0]
         driven = [c for c in ways if c.pins[sig.input_pin].joint in actuated]
         if len(driven) != 1:
-            return (
+            return Refused(
+                UNKNOWN,
                 f"a {kind} ({', '.join(types)}), but not exactly one actuated joint where its "
                 f"input ({sig.points[sig.input_pin] or 'the slide'}) can be, to tell which way "
-                f"round it is driven (its input from its output): put the actuator on one"
+                f"round it is driven (its input from its output): put the actuator on one",
             )
         return kind, driven[0]
     known = "; ".join(
         f"{k}: {', '.join(r.signature.joints)}" for k, r in KINDS.items() if r.signature.joints
     )
-    return (
+    return Refused(
+        UNKNOWN,
         f"a cycle of {len(types)} pins ({', '.join(types)}, the cut included); the loops "
-        f"known: {known}"
+        f"known: {known}",
     )
 
 
-def classify(paths: list[LoopPath], actuated: set[int], model: mujoco.MjModel) -> Classified | str:
+def classify(paths: list[LoopPath], actuated: set[int]) -> Classified | Refused:
     """The chain formed by `paths` (one loop, or two sharing a link), or why it is none.
-    `actuated`: the joints an actuator drives (to find a four-bar's crank)."""
+    `actuated`: the joints an actuator drives (to tell a loop's input from its output)."""
     pins = [p for path in paths for p in path.pins]
     n = _normal(pins)
-    if isinstance(n, str):
+    if isinstance(n, Refused):
         return n
     shapes = []
     for path in paths:
         shape = _shape(path, actuated, series=len(paths) > 1)
-        if isinstance(shape, str):
+        if isinstance(shape, Refused):
             return shape
         shapes.append(shape)
     if len(paths) > 2:
-        return f"{len(paths)} loops sharing joints; the series known is two loops"
+        return Refused(UNKNOWN, f"{len(paths)} loops sharing joints; the series known is two loops")
+    found = _measured(paths, shapes, n)
+    return found if isinstance(found, Classified) else Refused(UNKNOWN, found)
+
+
+def _measured(
+    paths: list[LoopPath], shapes: list[tuple[str, Cycle]], n: FloatArray
+) -> Classified | str:
     # Seen from the side the hinges point to first; a chain whose analytic description
     # exists only mirrored (a four-bar crank below its ground line, which FourBar's one
     # input interval does not cover) is seen from the other side.

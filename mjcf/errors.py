@@ -32,6 +32,15 @@ class ModelGeometryError(ModelError, ValueError):
     close, a missing point), found while measuring it."""
 
 
+class NothingJudgedError(ModelGeometryError):
+    """A model without metadata in which no chain can be judged; `found` holds what
+    recognition found in it (`mjcf.annotate.recognition_json`), for `check --json`."""
+
+    def __init__(self, message: str, found: dict[str, object]) -> None:
+        super().__init__(message)
+        self.found = found
+
+
 class OutputError(SimValidateError):
     """A file that cannot be written: its directory is missing, not a directory, or not
     writable. The message names the directory and the fix."""

@@ -279,3 +279,33 @@ def set_pose(
     data.qpos[adr] = values
     if forward:
         mujoco.mj_fwdPosition(model, data)
+
+
+def joint_jacobian(metadata: ModelMetadata, chain: Chain[Any]) -> dict[str, Any] | None:
+    """The chain's Jacobian at its initial pose in the model's joint coordinates:
+    d qpos(output) / d qpos(input) for each output joint, from the analytic J (with
+    qpos = sign * (pose[coordinate] - pose[relative_to] - offset)). None at a singular pose."""
+    x0 = metadata.initial_input
+    try:
+        rates = {
+            k: float(np.asarray(v)) for k, v in chain.jacobian(x0, branch=metadata.branch).items()
+        }
+    except SimValidateError:
+        return None
+    rates[chain.input_name], rates[""] = 1.0, 0.0
+    by_joint = {j.joint: j for j in metadata.joints}
+    driven = by_joint[metadata.input_joint]
+    matrix = [
+        [
+            by_joint[o].sign
+            * (rates[by_joint[o].coordinate] - rates[by_joint[o].relative_to])
+            / driven.sign
+        ]
+        for o in metadata.output_joints
+    ]
+    return {
+        "inputs": [metadata.input_joint],
+        "outputs": list(metadata.output_joints),
+        "matrix": matrix,
+        "at": {"input": x0, "unit": chain.input_unit},
+    }

@@ -28,7 +28,7 @@ import numpy as np
 
 from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
-from mjcf.classify import classify, describe_loop
+from mjcf.classify import UNKNOWN, Refused, classify, describe_loop
 from mjcf.constraints import mobility
 from mjcf.errors import ModelCompileError
 from mjcf.kinds import parameter_units
@@ -85,13 +85,30 @@ class FreeInput:
     body: str = ""  # the body it moves, e.g. "cab"
 
 
+INACTIVE, FLEX, COUPLED = "inactive", "flex", "coupled"  # more reasons a loop is not judged
+
+
 @dataclass(frozen=True)
 class UnrecognisedLoop:
-    """A loop the recogniser could not name, with what it found."""
+    """A loop that is not judged: why (`reason`: SPATIAL, UNKNOWN, INACTIVE, FLEX or
+    COUPLED) and what was found."""
 
     equality: str
     ground: str
     found: str  # in words: the reason, the joint types and bodies on the path
+    reason: str = UNKNOWN
+    joints: tuple[str, ...] = ()  # the joints on its path (held still while chains are judged)
+
+
+@dataclass(frozen=True)
+class LoopStatus:
+    """Every loop-closing equality of the model, judged or not (and why not)."""
+
+    equality: str
+    judged: bool
+    chain: str  # the chain it closes ("" when not judged)
+    reason: str  # "" when judged, else UnrecognisedLoop.reason
+    found: str  # in words ("" when judged)
 
 
 @dataclass(frozen=True)
@@ -107,6 +124,17 @@ class Recognition:
     mobility: int  # nv - rank of the equality Jacobian at qpos0
     expected_mobility: int  # sum of the chains' (1 each) and the free inputs' dofs
     findings: tuple[str, ...] = field(default=())
+
+    @property
+    def loops(self) -> tuple[LoopStatus, ...]:
+        """Every loop with its status: the judged ones (by chain), then the others."""
+        judged = [
+            LoopStatus(lp.equality, True, c.name, "", "")
+            for c in self.chains
+            for lp in c.metadata.loops
+        ]
+        others = [LoopStatus(u.equality, False, "", u.reason, u.found) for u in self.unrecognised]
+        return (*judged, *others)
 
     def chain(self, name: str) -> RecognisedChain:
         """The chain called `name` (KeyError listing the names if none)."""
@@ -175,78 +203,165 @@ def _local(data: mujoco.MjData, body: int, world: Any) -> Any:
     return data.xmat[body].reshape(3, 3).T @ (np.asarray(world) - data.xpos[body])
 
 
-def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
-    """The chains, free inputs and unrecognised loops of `spec` (not modified: the
-    result's spec is a copy with the added sites). `path`: for messages. Raises
-    ModelCompileError if MuJoCo cannot compile the spec."""
-    spec = spec.copy()
-    _name_unnamed(spec)
-    model, data = _compile(spec, repr(path))
-    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
+class _Equalities:
+    """The model's equalities by what they do at qpos0."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        def of(eq_type: mujoco.mjtEq, *, active: bool = True) -> list[int]:
+            return [
+                e
+                for e in range(model.neq)
+                if int(model.eq_type[e]) == int(eq_type) and bool(model.eq_active0[e]) == active
+            ]
+
+        self.connects = of(mujoco.mjtEq.mjEQ_CONNECT)
+        self.welds = of(mujoco.mjtEq.mjEQ_WELD)
+        self.inactive = of(mujoco.mjtEq.mjEQ_CONNECT, active=False)
+        self.flex = of(mujoco.mjtEq.mjEQ_FLEX)
+        self.others = [
+            e
+            for e in range(model.neq)
+            if model.eq_active0[e] and e not in (*self.connects, *self.welds, *self.flex)
+        ]
+
+
+def _not_judged(model: mujoco.MjModel, eqs: _Equalities) -> list[UnrecognisedLoop]:
+    """The inactive connects and the flex equalities, each with why it is not judged."""
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
+    out = [
+        UnrecognisedLoop(
+            ename(e), "", 'inactive at the start (active="false"): the model runs without it',
+            INACTIVE,
+        )
+        for e in eqs.inactive
+    ]  # fmt: skip
+    out += [
+        UnrecognisedLoop(
+            ename(e), "", "a flex equality (a deformable body, not a rigid-link chain)", FLEX
+        )
+        for e in eqs.flex
+    ]
+    return out
+
+
+def _classified(
+    model: mujoco.MjModel, paths: list[LoopPath], acts: dict[int, list[int]]
+) -> tuple[list[tuple[Classified, list[LoopPath]]], list[UnrecognisedLoop]]:
+    """The loop groups that are known chains, and the loops of the others with why not."""
     bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
-    active = [e for e in range(model.neq) if model.eq_active0[e]]
-    connects = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_CONNECT)]
-    welds = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_WELD)]
-    findings = [
-        f"equality {ename(e)!r} ({mujoco.mjtEq(int(model.eq_type[e])).name}) is neither a "
-        f"connect nor a weld: not part of any chain, its rows count in the mobility"
-        for e in active
-        if e not in connects and e not in welds
-    ]
-    paths = [loop_path(model, data, e) for e in connects]
-    welded = sorted({j for e in welds for j in path_joints(model, *equality_bodies(model, e))})
-    acts = _actuators(model)
     chains: list[tuple[Classified, list[LoopPath]]] = []
     unrecognised = []
     for group in _groups(paths):
-        found = classify(group, set(acts), model)
-        if isinstance(found, str):
+        found = classify(group, set(acts))
+        if isinstance(found, Refused):
             words = "; ".join(describe_loop(p, model) for p in group)
-            for p in group:
-                unrecognised.append(
-                    UnrecognisedLoop(ename(p.equality), bname(p.ground), f"{found} ({words})")
+            unrecognised += [
+                UnrecognisedLoop(
+                    ename(p.equality),
+                    bname(p.ground),
+                    f"{found.found} ({words})",
+                    found.reason,
+                    tuple(name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in p.joints()),
                 )
+                for p in group
+            ]
         else:
             chains.append((found, group))
-    in_loops = {j for p in paths for j in p.joints()}
-    free = [
-        FreeInput(
-            jname(j),
-            JOINT_TYPES[int(model.jnt_type[j])],
-            JOINT_DOFS[JOINT_TYPES[int(model.jnt_type[j])]],
-            name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else "",
-            bname(int(model.jnt_bodyid[j])),
+    return chains, unrecognised
+
+
+def _free_inputs(
+    model: mujoco.MjModel, skip: set[int], acts: dict[int, list[int]]
+) -> list[FreeInput]:
+    """Every joint not in `skip` (the loops' and the welded ones)."""
+    out = []
+    for j in range(model.njnt):
+        if j in skip:
+            continue
+        jtype = JOINT_TYPES[int(model.jnt_type[j])]
+        actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else ""
+        body = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[j]))
+        out.append(
+            FreeInput(
+                name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j),
+                jtype,
+                JOINT_DOFS[jtype],
+                actuator,
+                body,
+            )
         )
-        for j in range(model.njnt)
-        if j not in in_loops and j not in welded
+    return out
+
+
+def _loop_sites(spec: mujoco.MjSpec, model: mujoco.MjModel, equalities: list[int]) -> None:
+    """A site on each side of every body-form connect among `equalities` (at MuJoCo's own
+    two anchors, each in its body's frame), so that every closure can be measured."""
+    for e in equalities:
+        if int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
+            continue
+        s1, s2 = loop_site_names(name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e))
+        a, b = int(model.eq_obj1id[e]), max(int(model.eq_obj2id[e]), 0)
+        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, a), s1, model.eq_data[e][0:3])
+        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, b), s2, model.eq_data[e][3:6])
+
+
+def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
+    """The chains, free inputs and loops not judged of `spec` (not modified: the result's
+    spec is a copy with the added sites). `path`: for messages. Raises ModelCompileError if
+    MuJoCo cannot compile the spec."""
+    spec = spec.copy()
+    _name_unnamed(spec)
+    model, data = _compile(spec, repr(path))
+    eqs = _Equalities(model)
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
+    findings = [
+        f"equality {ename(e)!r} ({mujoco.mjtEq(int(model.eq_type[e])).name}) is neither a "
+        f"connect nor a weld: not part of any chain, its rows count in the mobility"
+        for e in eqs.others
     ]
+    paths = [loop_path(model, data, e) for e in eqs.connects]
+    welded = sorted({j for e in eqs.welds for j in path_joints(model, *equality_bodies(model, e))})
+    acts = _actuators(model)
+    chains, unrecognised = _classified(model, paths, acts)
+    unrecognised += _not_judged(model, eqs)
+    free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
     recognised = []
     for found, group in chains:
-        name = bname(int(model.jnt_bodyid[found.output_joint]))
+        name = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[found.output_joint]))
         while name in names:
             name += "_"
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
+    _loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free)
-    if unrecognised:
-        findings.append(
-            f"{len(unrecognised)} loop(s) not recognised: the expected mobility counts only "
-            f"the recognised chains"
-        )
-    if mob != expected and not unrecognised:
-        findings.append(
+    findings += _mobility_findings(model, mob, expected, unrecognised)
+    return Recognition(
+        spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
+        tuple(name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in welded), int(mob), expected,
+        tuple(findings),
+    )  # fmt: skip
+
+
+def _mobility_findings(
+    model: mujoco.MjModel, mob: int, expected: int, unrecognised: list[UnrecognisedLoop]
+) -> list[str]:
+    closing = [u for u in unrecognised if u.reason not in (INACTIVE,)]
+    if closing:
+        return [
+            f"{len(closing)} loop(s) not judged: the expected mobility counts only the "
+            f"judged chains"
+        ]
+    if mob != expected:
+        return [
             f"the model's mobility is {mob} (nv {model.nv} - rank of its equality rows), but "
             f"its chains and free inputs add up to {expected}: a loop or weld is redundant "
             f"or missing"
-        )
-    return Recognition(
-        spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
-        tuple(jname(j) for j in welded), int(mob), expected, tuple(findings),
-    )  # fmt: skip
+        ]
+    return []
 
 
 def _metadata(
@@ -278,10 +393,8 @@ def _metadata(
         a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
         if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
             s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
-        else:  # body form: MuJoCo's own two anchors, each in its body's frame
+        else:  # body form: the sites _loop_sites adds at MuJoCo's own two anchors
             s1, s2 = loop_site_names(eq)
-            _add_site(spec, bname(a), s1, model.eq_data[p.equality][0:3])
-            _add_site(spec, bname(max(b, 0)), s2, model.eq_data[p.equality][3:6])
         point = found.cuts[p.equality]
         loops.append(Loop(eq, point, s1, s2))
         sites[point] = s1

@@ -202,8 +202,8 @@ def _cmd_annotate(args: argparse.Namespace) -> int:
             f"{args.model}: not annotated, no loop is closed by an active <connect> (a "
             f"transmission such as an actuator's slider-crank is no loop): {found}"
         )
-    if rec.unrecognised:
-        raise UsageError(f"{args.model}: not annotated, not every loop is a known chain: {found}")
+    if not rec.chains:  # the loops not judged are listed with the chains annotated
+        raise UsageError(f"{args.model}: not annotated, no loop is a known chain: {found}")
     _, written = annotate(args.model, out)
     if args.json:
         print(json.dumps({**recognition_json(rec), "written": str(written)}, indent=2))
@@ -248,6 +248,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=CHECK_EXAMPLE,
     )  # fmt: skip
     check.add_argument("model", metavar="PATH.xml", help="the model file to check")
+    check.add_argument(
+        "--require-all-loops", action="store_true",
+        help="fail (exit 1) when a loop of the model is not judged (spatial, flex, inactive, "
+        "coupled or of unknown topology); by default those are listed and the rest judged",
+    )  # fmt: skip
     _scenario_options(check)
     add_new_parser(sub)
     _add_sweep_and_bench(sub)

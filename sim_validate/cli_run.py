@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from analytic.errors import SimValidateError
 from sim_validate.arguments import shown
 from sim_validate.errors import UsageError
 from sim_validate.scenario import Scenario
@@ -132,16 +133,22 @@ def run_command(args: argparse.Namespace) -> int:
 
 def check_command(args: argparse.Namespace) -> int:
     """`sim-validate check PATH.xml`: validate one model and say in words what is wrong."""
-    scenario = _scenario(args)
-    _file_or_name(args.model, command="check")
     from sim_validate.runner import ModelRef, run_models
     from sim_validate.summary import summary_document, to_json_text
     from sim_validate.validate import model_name
 
     path = Path(args.model)
-    refs = [ModelRef(model_name(path), path)]
-    reports = run_models(refs, scenario=scenario, out=args.out)
-    passed = all(r.passed for r in reports)
+    try:
+        scenario = _scenario(args)
+        _file_or_name(args.model, command="check")
+        reports = run_models([ModelRef(model_name(path), path)], scenario=scenario, out=args.out)
+    except SimValidateError as exc:
+        if args.json:  # a script learns what was found, and why nothing was judged
+            error = {"error": str(exc), "exit_code": 2, "found": getattr(exc, "found", None)}
+            sys.stdout.write(to_json_text(error))
+        raise
+    unjudged = [lp for lp in reports[0].loops if lp["status"] != "judged"]
+    passed = all(r.passed for r in reports) and not (args.require_all_loops and unjudged)
     if args.json:
         sys.stdout.write(to_json_text(summary_document(reports, scenario)))
         return EXIT_PASSED if passed else EXIT_FAILED
@@ -161,5 +168,8 @@ def check_command(args: argparse.Namespace) -> int:
         else:
             print(f"{r.path}: the model does NOT reproduce {what} {claim}:")
             print(r.explain())
+    if args.require_all_loops and unjudged:
+        names = ", ".join(f"{lp['equality']!r} ({lp['reason']})" for lp in unjudged)
+        print(f"{path}: FAILED --require-all-loops: loops not judged: {names}")
     print(_closing_lines(args.out, reports))
     return EXIT_PASSED if passed else EXIT_FAILED

@@ -26,7 +26,7 @@ from analytic.chain import Chain
 from analytic.errors import SimValidateError
 from mjcf.annotate import compare_declared, describe, recognition_json
 from mjcf.custom_fields import has_metadata, read_chains
-from mjcf.errors import ModelCompileError, ModelGeometryError
+from mjcf.errors import ModelCompileError, NothingJudgedError
 from mjcf.loader import load_spec
 from mjcf.metadata import ModelMetadata
 from mjcf.recognise import Recognition, recognise
@@ -63,12 +63,29 @@ def _declared_single(spec: mujoco.MjSpec, where: str) -> bool:
     return set(read_chains(model)) == {""}
 
 
+def _nothing_judged(where: str, rec: Recognition, text: str) -> str:
+    """Why a model without metadata has nothing to judge, and what to do."""
+    flat = text.replace("\n", "; ")
+    if not rec.unrecognised:
+        return (
+            f"{where!r} has no closed loop and carries no sim_validate metadata: {flat}; close "
+            "each loop with an active <connect>, or write the metadata (sim-validate new, or "
+            "the README's 'Authoring a model')"
+        )
+    return (
+        f"{where!r} has no loop the suite can judge and carries no sim_validate metadata: "
+        f"{flat}; the chains judged are planar four-bars, slider-cranks, cylinder cranks and "
+        "their series, each with an actuator on its input"
+    )
+
+
 def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     """A copy of the recognised spec in which every other input is held at its initial
     value and every actuator but the chain's own is removed (module docstring)."""
     spec = rec.spec.copy()
     others = {c.metadata.input_joint for c in rec.chains} - {chain.input_joint}
     others |= {f.joint for f in rec.free_inputs}
+    others |= {j for u in rec.unrecognised for j in u.joints}  # loops not judged stand still
     dt = float(spec.option.timestep)
     solref = [-HOLD_KAPPA / dt**2, -HOLD_BETA / dt]
     model = rec.model
@@ -130,11 +147,7 @@ def subjects_of_file(
     rec = recognise(spec, path=where)
     text = describe(rec)
     if not rec.chains:
-        raise ModelGeometryError(
-            f"{where!r} has no chain the suite can recognise and carries no sim_validate "
-            f"metadata: {text}; close each loop with a <connect>, or write the metadata "
-            "(sim-validate new, or the README's 'Authoring a model')"
-        )
+        raise NothingJudgedError(_nothing_judged(where, rec, text), recognition_json(rec))
     several = len(rec.chains) > 1
     subjects = []
     for c in rec.chains:

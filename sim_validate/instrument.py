@@ -87,8 +87,8 @@ def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
     model = spec.compile()
     connects = []
     for k in range(model.neq):
-        if model.eq_type[k] != mujoco.mjtEq.mjEQ_CONNECT:
-            continue
+        if model.eq_type[k] != mujoco.mjtEq.mjEQ_CONNECT or not model.eq_active0[k]:
+            continue  # an inactive connect closes nothing
         if model.eq_objtype[k] != mujoco.mjtObj.mjOBJ_SITE:
             # Body form: measurable through the two sites mjcf.recognise adds at its points.
             eq = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, k) or f"#{k}"

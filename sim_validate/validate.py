@@ -19,6 +19,7 @@ from typing import Any
 
 from analytic.chain import Chain
 from mjcf.errors import ModelError
+from mjcf.measure import joint_jacobian
 from sim_validate import pipeline
 from sim_validate.compare import pairing_rule
 from sim_validate.found import Found, subjects_of_file
@@ -50,6 +51,8 @@ class ModelReport:
     chain: dict[str, Any] = field(default_factory=dict)
     differences: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()  # what was not judged, and why (an extra scenario not run)
+    loops: tuple[dict[str, Any], ...] = ()  # every loop of the file, judged or not (and why)
+    jacobian: dict[str, Any] | None = None  # d qpos(outputs) / d qpos(input) at qpos0
 
     @property
     def passed(self) -> bool:
@@ -85,6 +88,8 @@ class ModelReport:
             "chain": dict(self.chain) or None,
             "metadata_differences": list(self.differences),
             "notes": list(self.notes),
+            "loops": list(self.loops),
+            "jacobian": self.jacobian,
         }
 
 
@@ -115,9 +120,14 @@ def report_of(
 ) -> ModelReport:
     """The report of one judged subject (of `found`, what its file holds)."""
     entry: dict[str, Any] = {}
+    loops = [
+        {"equality": lp.equality, "status": "judged", "chain": subject.name}
+        for lp in subject.meta.loops
+    ]
     if found is not None and found.document:
         index = found.subjects.index(subject)
         entry = found.document["chains"][index]
+        loops = found.document["loops"]
     return ModelReport(
         name=subject.name,
         path=subject.where,
@@ -131,6 +141,8 @@ def report_of(
         chain=entry,
         differences=found.differences if found is not None else (),
         notes=judgement.notes,
+        loops=tuple(loops),
+        jacobian=joint_jacobian(subject.meta, subject.chain),
     )
 
 
