@@ -68,13 +68,13 @@ def _nothing_judged(where: str, rec: Recognition, text: str) -> str:
     flat = text.replace("\n", "; ")
     if not rec.unrecognised:
         return (
-            f"{where!r} has no closed loop and carries no sim_validate metadata: {flat}; close "
-            "each loop with an active <connect>, or write the metadata (sim-validate new, or "
-            "the README's 'Authoring a model')"
+            f"{where!r} has no chain the suite can recognise (no closed loop) and carries no "
+            f"sim_validate metadata: {flat}; close each loop with an active <connect>, or "
+            "write the metadata (sim-validate new, or the README's 'Authoring a model')"
         )
     return (
-        f"{where!r} has no loop the suite can judge and carries no sim_validate metadata: "
-        f"{flat}; the chains judged are planar four-bars, slider-cranks, cylinder cranks and "
+        f"{where!r} has no chain the suite can recognise (no loop it can judge) and carries "
+        f"no sim_validate metadata: {flat}; the chains judged are planar four-bars, slider-cranks, cylinder cranks and "
         "their series, each with an actuator on its input"
     )
 

@@ -255,5 +255,5 @@ def test_cli_annotate(
     bad = tmp_path / "five.xml"
     bad.write_text(FIVE_BAR)
     refused = run_main(["annotate", str(bad), "-o", str(tmp_path / "x.xml")], capfd)
-    assert refused.returncode == 2 and "not recognised" in refused.stderr
+    assert refused.returncode == 2 and "not judged (unknown topology)" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.xml").exists()

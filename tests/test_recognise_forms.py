@@ -53,22 +53,32 @@ def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str,
 
 
 @pytest.mark.parametrize(
-    ("edit", "match"),
+    ("edit", "match", "reason"),
     [
-        (lambda t: t, "a cycle of 5 pins"),
-        (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'), "not parallel"),
-        (lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" type="ball"'), "ball joint"),
+        (lambda t: t, "a cycle of 5 pins", "unknown topology"),
+        (
+            lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'),
+            "not parallel",
+            "spatial",
+        ),
+        (
+            lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" type="ball"'),
+            "ball joint",
+            "spatial",
+        ),
     ],
     ids=["five-bar", "spatial", "ball"],
 )
-def test_unknown_loops_are_reported_not_guessed(edit: object, match: str) -> None:
+def test_unknown_loops_are_reported_not_guessed(edit: object, match: str, reason: str) -> None:
     rec = recognise(mujoco.MjSpec.from_string(edit(FIVE_BAR)))  # type: ignore[operator]
     assert rec.chains == ()
     (loop,) = rec.unrecognised
     assert loop.equality == "close" and loop.ground == "world"
     assert match in loop.found and "the connect" in loop.found
     assert "hinge 'ja' (body 'a') - hinge 'jb' (body 'b') - the connect" in loop.found
-    assert "not recognised" in describe(rec)
+    assert loop.reason == reason and f"not judged ({reason})" in describe(rec)
+    (status,) = rec.loops
+    assert (status.equality, status.judged, status.reason) == ("close", False, reason)
 
 
 def test_four_bar_without_an_actuated_crank_is_not_guessed(bundled_texts: dict[str, str]) -> None:
