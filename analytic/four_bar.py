@@ -25,6 +25,7 @@ Angles as input: theta2 is taken modulo 2 pi; it is reduced into the representat
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -327,12 +328,17 @@ class FourBar:
           (l1^2 + r^2 - l4^2) / (2 l1 r), r = |O2 B|; each solution lies on the branch of
           sign(e3 x e4). Folded toggles with l2 = l3 (r = 0, B on O2) are not listed.
 
-        For the degenerate l1 = l2 with l3 = l4, whose limit angle theta2 = 0 puts A on O4
-        with B anywhere on its circle, SingularityError (no output value exists there)."""
+        For the degenerate l1 = l2 with l3 = l4 (a rhombus), whose limit angle theta2 = 0
+        puts A on O4 with B anywhere on its circle, that change point is listed with output
+        NaN: no output value exists there, and a chain is judged on the singularity-free
+        piece around its initial pose, which never contains it."""
         b = check_branch(branch)
         found: list[Singularity] = []
         for t in self.limit_angles():
-            t4 = float(self.pose(t, branch=b)["theta4"])
+            try:
+                t4 = float(self.pose(t, branch=b)["theta4"])
+            except SingularityError:  # the rhombus' change point: B anywhere on its circle
+                t4 = math.nan
             found.append(
                 Singularity(
                     SingularityKind.INVERSE_ZERO,

@@ -412,7 +412,20 @@ def _metadata(
     actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, on_input[0]) if on_input else ""
     stroke, notes = input_stroke(model, found, input_map, on_input[0] if on_input else -1)
     if not actuator:
-        notes.append(f"no actuator drives the input joint {inputs!r}")
+        elsewhere = sorted(
+            name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            for r in found.joints
+            for a in acts.get(r.joint, [])
+        )
+        notes.append(
+            f"no actuator drives the input joint {inputs!r}"
+            + (
+                f" (actuator(s) {', '.join(elsewhere)} drive other joints of the chain)"
+                if elsewhere
+                else ""
+            )
+            + ": the chain is judged driven at its input by an actuator added for the run"
+        )
     outputs = [j.joint for j in joints if j.coordinate == chain.output_name]
     outputs += [j.joint for j in joints if j.joint not in outputs and j.joint != inputs]
     md = ModelMetadata(

@@ -16,7 +16,7 @@ stay put.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,9 @@ from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject, prepare
 
 HOLD_PREFIX = "sim_validate:hold:"
+# The motor added on the input of a chain that no actuator drives there (a slider-crank
+# driven at its crank): the harness then drives the input by its own servo (drive.HARNESS).
+INPUT_MOTOR = "sim_validate:input_motor"
 
 # The holds' impedance: the direct form solref = (-k, -b) of the builder's loop closures
 # (mjcf.builder.SOLREF, k dt^2 = 1.5, b dt = 0.5 at dt = 1 ms), scaled to the model's
@@ -74,8 +77,8 @@ def _nothing_judged(where: str, rec: Recognition, text: str) -> str:
         )
     return (
         f"{where!r} has no chain the suite can recognise (no loop it can judge) and carries "
-        f"no sim_validate metadata: {flat}; the chains judged are planar four-bars, slider-cranks, cylinder cranks and "
-        "their series, each with an actuator on its input"
+        f"no sim_validate metadata: {flat}; the chains judged are planar four-bars, "
+        "slider-cranks, cylinder cranks and their series"
     )
 
 
@@ -118,6 +121,10 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     for act in list(spec.actuators):
         if act.name != chain.actuator:
             spec.delete(act)
+    if not chain.actuator:
+        spec.add_actuator(
+            name=INPUT_MOTOR, target=chain.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
+        )
     return spec
 
 
@@ -159,7 +166,7 @@ def subjects_of_file(
                 scenario=scenario,
                 chain=chain,
                 drawing=drawing,
-                metadata=c.metadata,
+                metadata=replace(c.metadata, actuator=c.metadata.actuator or INPUT_MOTOR),
             )
         )
     return Found(subjects, text, recognition_json(rec), tuple(compare_declared(rec, rec.model)))

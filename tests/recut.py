@@ -49,9 +49,11 @@ def _w(v: np.ndarray) -> np.ndarray:
     return np.array([float(v[0]), 0.0, float(v[1])])
 
 
-def four_bar(l1: float, l2: float, l3: float, l4: float, theta2: float) -> PlanarLoop:
+def four_bar(
+    l1: float, l2: float, l3: float, l4: float, theta2: float, *, branch: int = 1
+) -> PlanarLoop:
     chain = FourBar(l1, l2, l3, l4)
-    pts = {k: _w(v) for k, v in chain.points(theta2, branch=1).items()}
+    pts = {k: _w(v) for k, v in chain.points(theta2, branch=branch).items()}
     pins = tuple(LoopPin(n, "hinge", pts[n], AXIS) for n in ("O2", "A", "B", "O4"))
     return PlanarLoop("four-bar", chain, theta2, ("ground", "crank", "coupler", "rocker"), pins, 0)
 
@@ -139,7 +141,8 @@ def write(loop: PlanarLoop, cut: int, *, form: str, ctrlrange: tuple[float, floa
     if form == "site":
         if 0 in sides:
             world += f'<site name="cut_ground" pos="{_f(loop.pins[cut].point)}"/>'
-        connect = f'<connect name="cut" site1="cut_{loop.links[sides[0]]}" site2="cut_{loop.links[sides[1]]}"/>'
+        one, two = (loop.links[k] for k in sides)
+        connect = f'<connect name="cut" site1="cut_{one}" site2="cut_{two}"/>'
     else:  # body1 a moving link; body2 the other, absent for the world
         one, two = sorted(sides, reverse=True) if 0 in sides else sides
         pos, rot = frames[one]
@@ -154,6 +157,8 @@ def write(loop: PlanarLoop, cut: int, *, form: str, ctrlrange: tuple[float, floa
   </worldbody>
   <default><equality solref="-1.5e6 -500" solimp="0.9999 0.9999 0.001 0.5 2"/></default>
   <equality>{connect}</equality>
-  <actuator><position name="drive" joint="{driven}_pin" kp="1000" ctrlrange="{lo!r} {hi!r}"/></actuator>
+  <actuator>
+    <position name="drive" joint="{driven}_pin" kp="1000" ctrlrange="{lo!r} {hi!r}"/>
+  </actuator>
 </mujoco>
 """
