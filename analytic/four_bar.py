@@ -191,9 +191,13 @@ class FourBar:
         lo, hi = self.input_range()
         found = [lo, hi] if hi - lo < TWO_PI else []
         c_plus, c_minus = self._cos_limits()
-        if c_minus == 1.0 and lo < 0.0 < hi:
+        # A change point measured from a model is one to round-off (lengths from anchors):
+        # decided as grashof() decides it, so a parallelogram keeps its change points.
+        change = self.grashof() is GrashofClass.CHANGE_POINT
+        if (c_minus == 1.0 or (change and abs(c_minus - 1.0) <= RANGE_SLACK)) and lo < 0.0 < hi:
             found.append(0.0)
-        if c_plus == -1.0 and lo < np.pi <= hi and np.pi not in found:
+        near_pi = c_plus == -1.0 or (change and abs(c_plus + 1.0) <= RANGE_SLACK)
+        if near_pi and lo < np.pi <= hi and np.pi not in found:
             found.append(float(np.pi))
         return tuple(sorted(found))
 

@@ -5,12 +5,16 @@ or `general` with an affine bias -kp * length), an `intvelocity` actuator's actr
 input joint's range; else, as `mjcf.builder.default_stroke` does, the singularity-free
 interval of the input range holding the initial input (`mjcf.strokes.free_intervals`),
 kept STROKE_CLEARANCE of the range clear of its ends, a rotary one clamped about the
-initial input to MAX_ROTARY_STROKE. Each is converted to
-analytic units (analytic = sign * qpos + offset) and clipped to the chain's assembly range.
+initial input to MAX_ROTARY_STROKE. Each is converted to analytic units (analytic =
+sign * qpos + offset; an angle moved by whole turns to the window nearest the initial
+pose), ordered, and clipped to the piece of the input range between singular inputs that
+holds the initial input (its assembly mode); a range outside that piece falls back to
+the singularity-free interval, and the notes say so.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -21,6 +25,8 @@ from mjcf.strokes import STROKE_CLEARANCE, clamp_rotary, free_intervals
 # ctrl is a position target when the bias cancels the gain on the actuator length:
 # biasprm[1] = -gainprm[0], equal to the digits a hand-written model carries.
 POSITION_LIKE_TOL = 1e-9
+# The initial input within this fraction of the stroke's width of an end is said to be at it.
+AT_LIMIT_TOL = 1e-9
 
 
 def _qpos_range(
@@ -54,40 +60,77 @@ def _qpos_range(
     return None
 
 
+def _piece(chain: Any, branch: Any, x0: float) -> tuple[float, float]:
+    """The piece of the input range between singular inputs that holds x0 (the initial
+    pose's assembly mode)."""
+    intervals = free_intervals(chain, branch)
+    return next(((a, b) for a, b in intervals if a <= x0 <= b), chain.input_range(branch=branch))
+
+
+def _fmt(a: float, b: float) -> str:
+    return f"[{a:.6g}, {b:.6g}]"
+
+
+def _from_range(
+    chain: Any, x0: float, limits: tuple[float, float], source: str, piece: tuple[float, float]
+) -> tuple[tuple[float, float] | None, list[str]]:
+    """A range in analytic units, ordered, as a stroke inside `piece`, with notes; None
+    when it does not reach into the piece."""
+    a, b = sorted(limits)
+    if chain.input_unit == "rad":  # whole turns: the window nearest the initial pose
+        turns = round((x0 - (a + b) / 2) / (2 * math.pi))
+        a, b = a + 2 * math.pi * turns, b + 2 * math.pi * turns
+    c, d = max(a, piece[0]), min(b, piece[1])
+    if not c < d:
+        return None, [
+            f"{source} {_fmt(a, b)} lies outside the piece {_fmt(*piece)} of the initial "
+            f"pose's assembly mode (between singular inputs), which holds the initial input "
+            f"{x0:.6g}"
+        ]
+    notes = []
+    if (c, d) != (a, b):
+        notes.append(
+            f"{source} {_fmt(a, b)} reaches past the piece {_fmt(*piece)} of the initial "
+            f"pose's assembly mode (a singular input or the end of the input range): clipped "
+            f"to {_fmt(c, d)}"
+        )
+    if not c <= x0 <= d:  # the suite's metadata needs the initial pose in the stroke
+        notes.append(
+            f"the initial input {x0:.6g} lies outside {_fmt(c, d)} from {source}: the stroke "
+            "is widened to hold it"
+        )
+        c, d = min(c, x0), max(d, x0)
+    elif min(x0 - c, d - x0) <= AT_LIMIT_TOL * (d - c):
+        notes.append(f"the initial input {x0:.6g} is at an end of the stroke from {source}")
+    notes.append(f"the stroke {_fmt(c, d)} is {source}'s")
+    return (c, d), notes
+
+
 def input_stroke(
     model: mujoco.MjModel, found: Any, input_map: JointMap, act: int
 ) -> tuple[tuple[float, float], list[str]]:
-    """(stroke [analytic units], notes in words) for a classified chain (module docstring)."""
+    """(stroke [analytic units], notes in words) for a classified chain (module docstring):
+    always ordered, always inside the piece of the initial pose's assembly mode, each
+    with where it came from."""
     chain, branch, x0 = found.chain, found.branch, found.initial_input
     r_lo, r_hi = chain.input_range(branch=branch)
+    piece = _piece(chain, branch, x0)
     notes: list[str] = []
     got = _qpos_range(model, act, found.input_joint)
     if got is not None:
         (q_lo, q_hi), source = got
-        a, b = sorted(input_map.sign * q + input_map.offset for q in (q_lo, q_hi))
-        if a < r_lo or b > r_hi:
-            notes.append(
-                f"the stroke [{a:.6g}, {b:.6g}] from {source} leaves the chain's input range "
-                f"[{r_lo:.6g}, {r_hi:.6g}]: clipped to it"
-            )
-            a, b = max(a, r_lo), min(b, r_hi)
-        if not a <= x0 <= b:  # the suite's metadata needs the initial pose in the stroke
-            notes.append(
-                f"the initial input {x0:.6g} lies outside the stroke [{a:.6g}, {b:.6g}] from "
-                f"{source}: the stroke is widened to hold it"
-            )
-            a, b = min(a, x0), max(b, x0)
-        return (a, b), notes
+        limits = (input_map.analytic(q_lo), input_map.analytic(q_hi))
+        stroke, notes = _from_range(chain, x0, limits, source, piece)
+        if stroke is not None:
+            return stroke, notes
     margin = STROKE_CLEARANCE * (r_hi - r_lo)
-    intervals = free_intervals(chain, branch)
-    gap = next(((a, b) for a, b in intervals if a <= x0 <= b), (r_lo, r_hi))
-    a, b = min(gap[0] + margin, x0), max(gap[1] - margin, x0)
+    a, b = min(piece[0] + margin, x0), max(piece[1] - margin, x0)
     c, d = clamp_rotary(chain, (a, b))
     if d - c < b - a:  # shortened: about the initial input, kept inside [a, b]
         c = min(max(a, x0 - (d - c) / 2), b - (d - c))
         a, b = c, c + (d - c)
+    why = "no actuator ctrlrange or joint range limits the input: the" if got is None else "the"
     notes.append(
-        "no actuator ctrlrange or joint range limits the input: the stroke is the "
-        "singularity-free interval around the initial input"
+        f"{why} stroke {_fmt(a, b)} is the singularity-free interval around the initial input"
     )
     return (float(a), float(b)), notes

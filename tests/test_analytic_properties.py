@@ -8,6 +8,7 @@ import contextlib
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -48,7 +49,10 @@ def _exercise(chain: Any, u: list[float], raw: list[float]) -> None:
                 lo, hi = chain.input_range()
             assert np.isfinite(lo) and np.isfinite(hi) and lo <= hi
             for sing in chain.singularities(branch=b):
-                assert np.isfinite(sing.input) and np.isfinite(sing.output)
+                assert np.isfinite(sing.input)
+                if not np.isfinite(sing.output):  # only where no output value exists
+                    with pytest.raises(SimValidateError, match="indeterminate"):
+                        chain.pose(sing.input, branch=b)
         except SimValidateError:
             continue
         inside = lo + np.asarray(u) * (hi - lo)

@@ -155,3 +155,36 @@ def test_slider_crank_driven_at_its_crank_is_judged(tmp_path: Path) -> None:
     (report,) = validate_file(path, drawing=False)
     assert report.passed, report.explain()
     assert any("crank_motor drive other joints" in f for f in report.chain["findings"])
+
+
+def _ranged(lo: float, hi: float) -> str:
+    """The parallelogram (piece (0, pi) around theta2 = pi / 2) driven by a motor, its crank
+    hinge limited to [lo, hi] in qpos (analytic theta2 = qpos + pi / 2)."""
+    xml = recut.write(CHAINS["parallelogram"], 2, form="body", ctrlrange=(-0.05, 0.05))
+    xml = re.sub(
+        r"<actuator>.*</actuator>", '<actuator><motor name="m" joint="O2_pin"/></actuator>', xml,
+        flags=re.S,
+    )  # fmt: skip
+    xml = xml.replace("<option", '<compiler angle="radian"/><option', 1)
+    return xml.replace('<joint name="O2_pin"', f'<joint name="O2_pin" range="{lo!r} {hi!r}"', 1)
+
+
+@pytest.mark.parametrize(
+    ("qpos_range", "stroke", "note"),
+    [
+        ((-0.1 + 2 * np.pi, 0.2 + 2 * np.pi), (np.pi / 2 - 0.1, np.pi / 2 + 0.2), "range's"),
+        ((-0.5, 2.0), (np.pi / 2 - 0.5, np.pi), "clipped to [1.0708, 3.14159]"),
+        ((0.0, 0.3), (np.pi / 2, np.pi / 2 + 0.3), "is at an end of the stroke"),
+        ((-2.5, -1.8), (0.2 * np.pi, 0.8 * np.pi), "lies outside the piece [0, 3.14159]"),
+    ],
+    ids=["a-turn-away", "past-the-change-point", "qpos0-at-a-limit", "another-piece"],
+)
+def test_strokes_are_ordered_inside_the_initial_piece(
+    qpos_range: tuple[float, float], stroke: tuple[float, float], note: str
+) -> None:
+    (chain,) = recognise(mujoco.MjSpec.from_string(_ranged(*qpos_range))).chains
+    lo, hi = chain.metadata.stroke
+    assert 0.0 <= lo < hi <= np.pi
+    assert (lo, hi) == pytest.approx(stroke, abs=1e-5)
+    assert any(note in f for f in chain.findings), chain.findings
+    assert any("stroke [" in f for f in chain.findings)  # each says where it came from
