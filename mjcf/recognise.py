@@ -124,6 +124,9 @@ class Recognition:
     mobility: int  # nv - rank of the equality Jacobian at qpos0
     expected_mobility: int  # sum of the chains' (1 each) and the free inputs' dofs
     findings: tuple[str, ...] = field(default=())
+    # Joint and tendon equalities (a gripper's mimic): each removes one degree of freedom
+    # from the expected mobility; a chain is judged with them removed (sim_validate.found).
+    couplings: tuple[str, ...] = field(default=())
 
     @property
     def loops(self) -> tuple[LoopStatus, ...]:
@@ -184,6 +187,19 @@ def _groups(paths: list[LoopPath]) -> list[list[LoopPath]]:
     return sorted(groups, key=lambda g: g[0].equality)
 
 
+def _driven(model: mujoco.MjModel) -> set[int]:
+    """The joints some actuator moves: its joint, or each joint of its fixed tendon."""
+    out = set(_actuators(model))
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_TENDON):
+            continue
+        t = int(model.actuator_trnid[a, 0])
+        for w in range(int(model.tendon_adr[t]), int(model.tendon_adr[t] + model.tendon_num[t])):
+            if int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT):
+                out.add(int(model.wrap_objid[w]))
+    return out
+
+
 def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
     """Joint id -> the actuators with a joint transmission on it, in model order."""
     out: dict[int, list[int]] = {}
@@ -218,11 +234,9 @@ class _Equalities:
         self.welds = of(mujoco.mjtEq.mjEQ_WELD)
         self.inactive = of(mujoco.mjtEq.mjEQ_CONNECT, active=False)
         self.flex = of(mujoco.mjtEq.mjEQ_FLEX)
-        self.others = [
-            e
-            for e in range(model.neq)
-            if model.eq_active0[e] and e not in (*self.connects, *self.welds, *self.flex)
-        ]
+        self.couplings = of(mujoco.mjtEq.mjEQ_JOINT) + of(mujoco.mjtEq.mjEQ_TENDON)
+        known = (*self.connects, *self.welds, *self.flex, *self.couplings)
+        self.others = [e for e in range(model.neq) if model.eq_active0[e] and e not in known]
 
 
 def _not_judged(model: mujoco.MjModel, eqs: _Equalities) -> list[UnrecognisedLoop]:
@@ -245,7 +259,7 @@ def _not_judged(model: mujoco.MjModel, eqs: _Equalities) -> list[UnrecognisedLoo
 
 
 def _classified(
-    model: mujoco.MjModel, paths: list[LoopPath], acts: dict[int, list[int]]
+    model: mujoco.MjModel, paths: list[LoopPath], driven: set[int]
 ) -> tuple[list[tuple[Classified, list[LoopPath]]], list[UnrecognisedLoop]]:
     """The loop groups that are known chains, and the loops of the others with why not."""
     bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
@@ -253,7 +267,7 @@ def _classified(
     chains: list[tuple[Classified, list[LoopPath]]] = []
     unrecognised = []
     for group in _groups(paths):
-        found = classify(group, set(acts))
+        found = classify(group, driven)
         if isinstance(found, Refused):
             words = "; ".join(describe_loop(p, model) for p in group)
             unrecognised += [
@@ -323,7 +337,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     paths = [loop_path(model, data, e) for e in eqs.connects]
     welded = sorted({j for e in eqs.welds for j in path_joints(model, *equality_bodies(model, e))})
     acts = _actuators(model)
-    chains, unrecognised = _classified(model, paths, acts)
+    chains, unrecognised = _classified(model, paths, _driven(model))
     unrecognised += _not_judged(model, eqs)
     free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
@@ -337,13 +351,32 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     _loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
-    expected = len(recognised) + sum(f.dofs for f in free)
+    expected = len(recognised) + sum(f.dofs for f in free) - len(eqs.couplings)
+    findings += [_coupling_words(model, e) for e in eqs.couplings]
     findings += _mobility_findings(model, mob, expected, unrecognised)
     return Recognition(
         spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
         tuple(name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in welded), int(mob), expected,
-        tuple(findings),
+        tuple(findings), tuple(ename(e) for e in eqs.couplings),
     )  # fmt: skip
+
+
+def _coupling_words(model: mujoco.MjModel, e: int) -> str:
+    """A joint or tendon equality in words, and what judging does with it."""
+    obj = (
+        mujoco.mjtObj.mjOBJ_JOINT
+        if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
+        else mujoco.mjtObj.mjOBJ_TENDON
+    )
+    ids = [int(model.eq_obj1id[e]), int(model.eq_obj2id[e])]
+    names = " and ".join(repr(name_of(model, obj, i)) for i in ids if i >= 0)
+    coefs = " ".join(f"{c:g}" for c in model.eq_data[e][:5])
+    return (
+        f"equality {name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)!r} couples {names} "
+        f"(polycoef {coefs}): it removes one degree of freedom from the expected mobility; "
+        "each chain is judged on its own, with the couplings and every other actuator "
+        "removed and its input driven by the harness"
+    )
 
 
 def _mobility_findings(

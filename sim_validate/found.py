@@ -121,6 +121,12 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     for act in list(spec.actuators):
         if act.name != chain.actuator:
             spec.delete(act)
+    for eq in list(spec.equalities):
+        if eq.name in rec.couplings:  # a coupling to a chain held still would hold this one
+            spec.delete(eq)
+    for eq in list(spec.equalities):
+        if eq.name in rec.couplings:  # a coupling to a chain held still would hold this one
+            spec.delete(eq)
     if not chain.actuator:
         spec.add_actuator(
             name=INPUT_MOTOR, target=chain.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
