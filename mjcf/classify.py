@@ -122,9 +122,10 @@ def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cy
     )
 
 
-def classify(paths: list[LoopPath], actuated: set[int]) -> Classified | Refused:
-    """The chain formed by `paths` (one loop, or two sharing a link), or why it is none.
-    `actuated`: the joints an actuator drives (to tell a loop's input from its output)."""
+def classify(paths: list[LoopPath], actuated: set[int]) -> list[Classified] | Refused:
+    """The chain formed by `paths` (one loop, or two sharing a link), seen from each side
+    of its plane where it fits (preferred first), or why it is none. `actuated`: the
+    joints an actuator drives (to tell a loop's input from its output)."""
     pins = [p for path in paths for p in path.pins]
     n = _normal(pins)
     if isinstance(n, Refused):
@@ -138,16 +139,18 @@ def classify(paths: list[LoopPath], actuated: set[int]) -> Classified | Refused:
     if len(paths) > 2:
         return Refused(UNKNOWN, f"{len(paths)} loops sharing joints; the series known is two loops")
     found = _measured(paths, shapes, n)
-    return found if isinstance(found, Classified) else Refused(UNKNOWN, found)
+    return found if isinstance(found, list) else Refused(UNKNOWN, found)
 
 
 def _measured(
     paths: list[LoopPath], shapes: list[tuple[str, Cycle]], n: FloatArray
-) -> Classified | str:
+) -> list[Classified] | str:
     # Seen from the side the hinges point to first; a chain whose analytic description
     # exists only mirrored (a four-bar crank below its ground line, which FourBar's one
-    # input interval does not cover) is seen from the other side.
+    # input interval does not cover) is seen from the other side. Where both views fit
+    # (an initial pose on the line between them), both are returned, preferred first.
     tried: list[Classified | str] = []
+    fits = []
     for normal in (n, -n):
         plane = Plane(normal)
         found = (
@@ -156,8 +159,10 @@ def _measured(
         if isinstance(found, Classified):
             scale = max(abs(v) for k, v in found.parameters.items() if k != "alpha")
             if found.branch_error <= POINT_TOL * scale:
-                return found
+                fits.append(found)
         tried.append(found)
+    if fits:
+        return fits
     if isinstance(tried[0], str):
         return tried[0]
     best = min((t for t in tried if isinstance(t, Classified)), key=lambda t: t.branch_error)

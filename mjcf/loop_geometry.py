@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from analytic.chain import Chain
+from analytic.chain import RANGE_SLACK, Chain
 from analytic.errors import SimValidateError
 from analytic.series import SECOND_PREFIX as OUT
 from mjcf.constraints import FloatArray
@@ -94,6 +94,10 @@ def _finish(
         chain = make_chain(kind, params)
     except SimValidateError as exc:
         return f"it measures as no {kind}: {exc}"
+    lo, hi = chain.input_range()
+    slack = RANGE_SLACK * max(1.0, abs(lo), abs(hi))
+    if lo - slack <= x0 < lo or hi < x0 <= hi + slack:  # an initial pose at a range end
+        x0 = min(max(x0, lo), hi)
     if input_joint not in roles:  # a slide: it measures the chain's input
         roles[input_joint] = JointRole(input_joint, "input", chain.input_name, "", found.slide_sign)
     c, s = math.cos(-found.angle), math.sin(-found.angle)

@@ -106,6 +106,18 @@ def _from_range(
     return (c, d), notes
 
 
+def model_range_fits(model: mujoco.MjModel, found: Any, input_map: JointMap, act: int) -> bool:
+    """Whether the stroke the model gives (ctrlrange, actrange or joint range) reaches into
+    the piece of the initial pose's assembly mode (True when the model gives none)."""
+    got = _qpos_range(model, act, found.input_joint)
+    if got is None:
+        return True
+    (q_lo, q_hi), source = got
+    piece = _piece(found.chain, found.branch, found.initial_input)
+    limits = (input_map.analytic(q_lo), input_map.analytic(q_hi))
+    return _from_range(found.chain, found.initial_input, limits, source, piece)[0] is not None
+
+
 def input_stroke(
     model: mujoco.MjModel, found: Any, input_map: JointMap, act: int
 ) -> tuple[tuple[float, float], list[str]]:
@@ -127,8 +139,9 @@ def input_stroke(
     a, b = min(piece[0] + margin, x0), max(piece[1] - margin, x0)
     c, d = clamp_rotary(chain, (a, b))
     if d - c < b - a:  # shortened: about the initial input, kept inside [a, b]
-        c = min(max(a, x0 - (d - c) / 2), b - (d - c))
-        a, b = c, c + (d - c)
+        width = d - c
+        c = min(max(a, x0 - width / 2), b - width)
+        a, b = c, c + width
     why = "no actuator ctrlrange or joint range limits the input: the" if got is None else "the"
     notes.append(
         f"{why} stroke {_fmt(a, b)} is the singularity-free interval around the initial input"

@@ -34,7 +34,7 @@ from mjcf.errors import ModelCompileError
 from mjcf.kinds import parameter_units
 from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
-from mjcf.model_stroke import input_stroke
+from mjcf.model_stroke import input_stroke, model_range_fits
 from mjcf.tree import (
     JOINT_DOFS,
     JOINT_TYPES,
@@ -260,11 +260,11 @@ def _not_judged(model: mujoco.MjModel, eqs: _Equalities) -> list[UnrecognisedLoo
 
 def _classified(
     model: mujoco.MjModel, paths: list[LoopPath], driven: set[int]
-) -> tuple[list[tuple[Classified, list[LoopPath]]], list[UnrecognisedLoop]]:
+) -> tuple[list[tuple[list[Classified], list[LoopPath]]], list[UnrecognisedLoop]]:
     """The loop groups that are known chains, and the loops of the others with why not."""
     bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
-    chains: list[tuple[Classified, list[LoopPath]]] = []
+    chains: list[tuple[list[Classified], list[LoopPath]]] = []
     unrecognised = []
     for group in _groups(paths):
         found = classify(group, driven)
@@ -342,7 +342,8 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
     recognised = []
-    for found, group in chains:
+    for views, group in chains:
+        found = _preferred(model, views, acts)
         name = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[found.output_joint]))
         while name in names:
             name += "_"
@@ -397,6 +398,38 @@ def _mobility_findings(
     return []
 
 
+def _joint_maps(model: mujoco.MjModel, found: Classified) -> list[JointMap]:
+    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose."""
+    pose = {
+        k: float(v) for k, v in found.chain.pose(found.initial_input, branch=found.branch).items()
+    }
+    joints = []
+    for r in found.joints:
+        qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
+        value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
+        offset = value - r.sign * qpos0
+        if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            offset = wrap(offset)
+        name = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, r.joint)
+        joints.append(JointMap(name, r.role, r.coordinate, r.relative_to, offset, r.sign))
+    return joints
+
+
+def _preferred(
+    model: mujoco.MjModel, views: list[Classified], acts: dict[int, list[int]]
+) -> Classified:
+    """Of the views of a chain that fit, the first whose model-given stroke (ctrlrange or
+    joint range) reaches into its initial piece: a joint range may hold only the mirror."""
+    for view in views:
+        input_map = next(
+            j for j in _joint_maps(model, view)
+            if j.joint == name_of(model, mujoco.mjtObj.mjOBJ_JOINT, view.input_joint)
+        )  # fmt: skip
+        if model_range_fits(model, view, input_map, acts.get(view.input_joint, [-1])[0]):
+            return view
+    return views[0]
+
+
 def _metadata(
     spec: mujoco.MjSpec,
     model: mujoco.MjModel,
@@ -411,15 +444,7 @@ def _metadata(
     jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
     bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     chain, branch, x0 = found.chain, found.branch, found.initial_input
-    pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
-    joints = []
-    for r in found.joints:
-        qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
-        value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
-        offset = value - r.sign * qpos0
-        if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            offset = wrap(offset)
-        joints.append(JointMap(jname(r.joint), r.role, r.coordinate, r.relative_to, offset, r.sign))
+    joints = _joint_maps(model, found)
     loops, sites = [], {}
     for p in group:
         eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)

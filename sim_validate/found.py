@@ -34,6 +34,9 @@ from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject, prepare
 
 HOLD_PREFIX = "sim_validate:hold:"
+# Why a recognised chain is not judged when a pre-check (sim_validate.subject) refuses it:
+# a singular initial pose, a stroke outside the actuator's reach.
+PRE_CHECKS = "refused by the pre-checks"
 # The motor added on the input of a chain that no actuator drives there (a slider-crank
 # driven at its crank): the harness then drives the input by its own servo (drive.HARNESS).
 INPUT_MOTOR = "sim_validate:input_motor"
@@ -74,6 +77,11 @@ def _nothing_judged(where: str, rec: Recognition, text: str) -> str:
             f"{where!r} has no chain the suite can recognise (no closed loop) and carries no "
             f"sim_validate metadata: {flat}; close each loop with an active <connect>, or "
             "write the metadata (sim-validate new, or the README's 'Authoring a model')"
+        )
+    if rec.chains:
+        return (
+            f"{where!r}: no chain found in it can be judged (the pre-checks refuse each) and "
+            f"it carries no sim_validate metadata: {flat}"
         )
     return (
         f"{where!r} has no chain the suite can recognise (no loop it can judge) and carries "
@@ -162,10 +170,10 @@ def subjects_of_file(
     if not rec.chains:
         raise NothingJudgedError(_nothing_judged(where, rec, text), recognition_json(rec))
     several = len(rec.chains) > 1
-    subjects = []
+    subjects, refused = [], {}
     for c in rec.chains:
-        subjects.append(
-            prepare(
+        try:
+            subject = prepare(
                 held_spec(rec, c.metadata),
                 name=f"{name}-{c.name}" if several else name,
                 where=f"{where} ({c.name})" if several else where,
@@ -174,5 +182,29 @@ def subjects_of_file(
                 drawing=drawing,
                 metadata=replace(c.metadata, actuator=c.metadata.actuator or INPUT_MOTOR),
             )
-        )
-    return Found(subjects, text, recognition_json(rec), tuple(compare_declared(rec, rec.model)))
+        except SimValidateError as exc:  # this chain cannot be judged; the others can
+            refused[c.name] = str(exc)
+            continue
+        subjects.append(subject)
+    document = _without(recognition_json(rec), refused)
+    text += "".join(f"\nchain {n!r} not judged ({PRE_CHECKS}): {why}" for n, why in refused.items())
+    if not subjects:
+        raise NothingJudgedError(_nothing_judged(where, rec, text), document)
+    return Found(subjects, text, document, tuple(compare_declared(rec, rec.model)))
+
+
+def _without(document: dict[str, Any], refused: dict[str, str]) -> dict[str, Any]:
+    """The recognition document with the chains the pre-checks refused moved out of
+    `chains` (which lists the judged ones, in the subjects' order) and their loops marked
+    not judged, with why."""
+    chains = [c for c in document["chains"] if c["name"] not in refused]
+    gone = [
+        {**c, "not_judged": refused[c["name"]]} for c in document["chains"] if c["name"] in refused
+    ]
+    loops = [
+        {**lp, "status": "not judged", "reason": PRE_CHECKS, "found": refused[lp["chain"]]}
+        if lp["chain"] in refused
+        else lp
+        for lp in document["loops"]
+    ]
+    return {**document, "chains": chains, "chains_not_judged": gone, "loops": loops}
