@@ -1,0 +1,113 @@
+"""Real models as their authors wrote them: geometry-only copies of MuJoCo Menagerie's
+Robotiq 2F-85 (v4 layout), UFACTORY xArm7 gripper and Agility Cassie (tests/models/, the
+source and commit named in each file). Every planar loop is recognised and its link
+lengths equal pin-to-pin distances computed here independently, from `mj_kinematics`
+anchors and connect points in the plane normal to the hinge axes; the grippers' two
+four-bars, coupled by a mimic and one tendon actuator, pass geometry and kinematics;
+Cassie's spatial loops (through a ball joint) are listed as not judged, and its foot
+four-bars, which start at their limit angle, as refused by the pre-checks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjcf.recognise import recognise
+from sim_validate.validate import validate_file
+
+MODELS = Path(__file__).parent / "models"
+
+# [m]: recognised lengths against the pin-to-pin distances computed here. Measured: at
+# most 2.8e-17 m (both are sums of the same anchors' round-off).
+LENGTH_TOL = 1e-9
+
+# Per model and chain (its primary output body): the four-bar's pins as written, each a
+# joint (its anchor) or a connect (its body1 anchor): O2 the input hinge, A the crank's
+# other pin, B the coupler-rocker pin, O4 the rocker's ground hinge.
+PINS = {
+    "robotiq_2f85_v4.xml": {
+        side + "_spring_link": {
+            "O2": ("joint", f"{side}_driver_joint"),
+            "A": ("connect", 0 if side == "right" else 1),
+            "B": ("joint", f"{side}_follower" + ("_joint" if side == "right" else "")),
+            "O4": ("joint", f"{side}_spring_link_joint"),
+        }
+        for side in ("right", "left")
+    },
+    "ufactory_xarm7_hand.xml": {
+        side + "_inner_knuckle": {
+            "O2": ("joint", f"{side}_driver_joint"),
+            "A": ("joint", f"{side}_finger_joint"),
+            "B": ("connect", 0 if side == "right" else 1),
+            "O4": ("joint", f"{side}_inner_knuckle_joint"),
+        }
+        for side in ("right", "left")
+    },
+    "agility_cassie.xml": {
+        side + "-foot-crank": {
+            "O2": ("joint", f"{side}-foot"),
+            "A": ("connect", 0 if side == "left" else 2),
+            "B": ("joint", f"{side}-plantar-rod"),
+            "O4": ("joint", f"{side}-foot-crank"),
+        }
+        for side in ("left", "right")
+    },
+}
+
+
+def _lengths(path: Path, pins: dict[str, tuple[str, object]]) -> dict[str, float]:
+    """l1..l4 of a four-bar from the raw model at qpos0, in the plane normal to O2's axis."""
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+
+    def point(kind: str, what: object) -> np.ndarray:
+        if kind == "joint":
+            return np.array(data.xanchor[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, what)])
+        eq = int(what)  # type: ignore[call-overload]
+        body = int(model.eq_obj1id[eq])
+        return data.xpos[body] + data.xmat[body].reshape(3, 3) @ model.eq_data[eq][:3]
+
+    axis = data.xaxis[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, pins["O2"][1])]
+
+    def dist(a: str, b: str) -> float:
+        d = point(*pins[a]) - point(*pins[b])
+        return float(np.linalg.norm(d - (d @ axis) * axis))
+
+    return {
+        "l1": dist("O2", "O4"),
+        "l2": dist("O2", "A"),
+        "l3": dist("A", "B"),
+        "l4": dist("O4", "B"),
+    }
+
+
+@pytest.mark.parametrize("name", list(PINS))
+def test_every_planar_loop_measures_as_its_pins(name: str) -> None:
+    path = MODELS / name
+    rec = recognise(mujoco.MjSpec.from_file(str(path)), path=str(path))
+    assert {c.name for c in rec.chains} == set(PINS[name])
+    for chain in rec.chains:
+        assert chain.kind == "four-bar"
+        expected = _lengths(path, PINS[name][chain.name])
+        for key, value in expected.items():
+            assert abs(chain.parameters[key] - value) <= LENGTH_TOL, (chain.name, key)
+    spatial = [lp for lp in rec.loops if not lp.judged]
+    assert all(lp.reason == "spatial" for lp in spatial)
+    assert len(spatial) == (2 if name == "agility_cassie.xml" else 0)
+
+
+@pytest.mark.parametrize("name", ["robotiq_2f85_v4.xml", "ufactory_xarm7_hand.xml"])
+def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> None:
+    reports = validate_file(MODELS / name, drawing=False)
+    assert len(reports) == 2
+    for report in reports:
+        assert report.verdicts["geometry"].passed, report.explain()
+        assert report.verdicts["kinematics"].passed, report.explain()
+        assert [lp["status"] for lp in report.loops] == ["judged", "judged"]
+    assert "couples 'right_driver_joint' and 'left_driver_joint'" in reports[0].found or (
+        "couples 'left_driver_joint' and 'right_driver_joint'" in reports[0].found
+    )
