@@ -78,6 +78,20 @@ def _roles(
     return out
 
 
+def _onto_range(chain: Chain[Any], x0: float) -> float:
+    """x0, put on the end of a branch's input range it passes by round-off only (an initial
+    pose at a limit angle, measured from anchors)."""
+    for branch in chain.branches():
+        try:
+            lo, hi = chain.input_range(branch=branch)
+        except SimValidateError:
+            continue
+        slack = RANGE_SLACK * max(1.0, abs(lo), abs(hi))
+        if lo - slack <= x0 < lo or hi < x0 <= hi + slack:
+            return min(max(x0, lo), hi)
+    return x0
+
+
 def _finish(
     kind: str,
     found: CycleMeasure,
@@ -94,10 +108,7 @@ def _finish(
         chain = make_chain(kind, params)
     except SimValidateError as exc:
         return f"it measures as no {kind}: {exc}"
-    lo, hi = chain.input_range()
-    slack = RANGE_SLACK * max(1.0, abs(lo), abs(hi))
-    if lo - slack <= x0 < lo or hi < x0 <= hi + slack:  # an initial pose at a range end
-        x0 = min(max(x0, lo), hi)
+    x0 = _onto_range(chain, x0)
     if input_joint not in roles:  # a slide: it measures the chain's input
         roles[input_joint] = JointRole(input_joint, "input", chain.input_name, "", found.slide_sign)
     c, s = math.cos(-found.angle), math.sin(-found.angle)
