@@ -321,6 +321,18 @@ class FourBar:
 
     # --- singularities ------------------------------------------------------------
 
+    def _limit_singularity(self, t: float, b: int) -> Singularity:
+        try:
+            t4 = float(self.pose(t, branch=b)["theta4"])
+        except SingularityError:  # the rhombus' change point: B anywhere on its circle
+            t4 = math.nan
+        return Singularity(
+            SingularityKind.INVERSE_ZERO,
+            t,
+            t4,
+            "limit angle of the crank: coupler and rocker collinear",
+        )
+
     def singularities(self, *, branch: int) -> tuple[Singularity, ...]:
         """Within `input_range`, on `branch`:
 
@@ -337,20 +349,7 @@ class FourBar:
         NaN: no output value exists there, and a chain is judged on the singularity-free
         piece around its initial pose, which never contains it."""
         b = check_branch(branch)
-        found: list[Singularity] = []
-        for t in self.limit_angles():
-            try:
-                t4 = float(self.pose(t, branch=b)["theta4"])
-            except SingularityError:  # the rhombus' change point: B anywhere on its circle
-                t4 = math.nan
-            found.append(
-                Singularity(
-                    SingularityKind.INVERSE_ZERO,
-                    t,
-                    t4,
-                    "limit angle of the crank: coupler and rocker collinear",
-                )
-            )
+        found = [self._limit_singularity(t, b) for t in self.limit_angles()]
         lo, hi = self.input_range()
         for r, sign3, label in (
             (self.l2 + self.l3, 1.0, "extended"),

@@ -31,7 +31,7 @@ from analytic.series import SECOND_PREFIX
 from mjcf.classify import UNKNOWN, Refused, classify, describe_loop
 from mjcf.constraints import mobility
 from mjcf.errors import ModelCompileError
-from mjcf.kinds import parameter_units
+from mjcf.kinds import KINDS, parameter_units
 from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model_stroke import input_stroke, model_range_fits
@@ -187,17 +187,26 @@ def _groups(paths: list[LoopPath]) -> list[list[LoopPath]]:
     return sorted(groups, key=lambda g: g[0].equality)
 
 
+def _moved_joints(model: mujoco.MjModel, a: int) -> list[int]:
+    """The joints actuator `a` moves: its joint, or each joint of its fixed tendon."""
+    trn, target = int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0])
+    if trn == int(mujoco.mjtTrn.mjTRN_JOINT):
+        return [target]
+    if trn != int(mujoco.mjtTrn.mjTRN_TENDON):
+        return []
+    wraps = range(
+        int(model.tendon_adr[target]), int(model.tendon_adr[target] + model.tendon_num[target])
+    )
+    return [
+        int(model.wrap_objid[w])
+        for w in wraps
+        if int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+    ]
+
+
 def _driven(model: mujoco.MjModel) -> set[int]:
-    """The joints some actuator moves: its joint, or each joint of its fixed tendon."""
-    out = set(_actuators(model))
-    for a in range(model.nu):
-        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_TENDON):
-            continue
-        t = int(model.actuator_trnid[a, 0])
-        for w in range(int(model.tendon_adr[t]), int(model.tendon_adr[t] + model.tendon_num[t])):
-            if int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT):
-                out.add(int(model.wrap_objid[w]))
-    return out
+    """The joints some actuator moves (to tell a loop's input from its output)."""
+    return {j for a in range(model.nu) for j in _moved_joints(model, a)}
 
 
 def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
@@ -430,7 +439,7 @@ def _preferred(
     return views[0]
 
 
-def _metadata(
+def _loops_and_sites(
     spec: mujoco.MjSpec,
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -438,13 +447,9 @@ def _metadata(
     *,
     group: list[LoopPath],
     name: str,
-    acts: dict[int, list[int]],
-) -> RecognisedChain:
-    """The builder's metadata for a classified chain, adding the sites it names to `spec`."""
-    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
-    bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
-    chain, branch, x0 = found.chain, found.branch, found.initial_input
-    joints = _joint_maps(model, found)
+) -> tuple[list[Loop], dict[str, str]]:
+    """The metadata's loops and the site of each analytic point: a connect's site on its
+    first side, a joint's anchor as a site added on the joint's parent body."""
     loops, sites = [], {}
     for p in group:
         eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)
@@ -460,30 +465,61 @@ def _metadata(
         if joint >= 0 and point not in sites:
             parent = int(model.body_parentid[model.jnt_bodyid[joint]])
             site = point_site_name(name, point)
-            _add_site(spec, bname(parent), site, _local(data, parent, world))
+            _add_site(
+                spec,
+                name_of(model, mujoco.mjtObj.mjOBJ_BODY, parent),
+                site,
+                _local(data, parent, world),
+            )
             sites[point] = site
-    if "R" in sites and SECOND_PREFIX + "O2" in found.chain.points(x0, branch=branch):
-        sites.setdefault(SECOND_PREFIX + "O2", sites["R"])  # a series: its second's crank pivot
-    inputs = jname(found.input_joint)
-    input_map = next(j for j in joints if j.joint == inputs)
+    parts = KINDS[found.kind].signature.parts
+    if parts:  # a series: the second's crank pivot is the first's
+        first = KINDS[parts[0]].signature.points[0]
+        sites.setdefault(SECOND_PREFIX + KINDS[parts[1]].signature.points[0], sites[first])
+    return loops, sites
+
+
+def _actuation(
+    model: mujoco.MjModel, found: Classified, input_map: JointMap, acts: dict[int, list[int]]
+) -> tuple[str, tuple[float, float], list[str]]:
+    """The actuator on the chain's input ("" when none), its stroke and the notes."""
     on_input = acts.get(found.input_joint, [])
     actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, on_input[0]) if on_input else ""
     stroke, notes = input_stroke(model, found, input_map, on_input[0] if on_input else -1)
     if not actuator:
-        elsewhere = sorted(
+        chain_joints = {r.joint for r in found.joints}
+        elsewhere = [
             name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
-            for r in found.joints
-            for a in acts.get(r.joint, [])
+            for a in range(model.nu)
+            if chain_joints & set(_moved_joints(model, a))
+        ]
+        moving = (
+            f" (actuator(s) {', '.join(elsewhere)} move other joints of it)" if elsewhere else ""
         )
         notes.append(
-            f"no actuator drives the input joint {inputs!r}"
-            + (
-                f" (actuator(s) {', '.join(elsewhere)} drive other joints of the chain)"
-                if elsewhere
-                else ""
-            )
-            + ": the chain is judged driven at its input by an actuator added for the run"
+            f"no actuator drives the input joint {input_map.joint!r} alone{moving}: the chain is "
+            "judged driven at its input by an actuator added for the run"
         )
+    return actuator, stroke, notes
+
+
+def _metadata(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    found: Classified,
+    *,
+    group: list[LoopPath],
+    name: str,
+    acts: dict[int, list[int]],
+) -> RecognisedChain:
+    """The builder's metadata for a classified chain, adding the sites it names to `spec`."""
+    chain, branch, x0 = found.chain, found.branch, found.initial_input
+    joints = _joint_maps(model, found)
+    loops, sites = _loops_and_sites(spec, model, data, found, group=group, name=name)
+    inputs = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, found.input_joint)
+    input_map = next(j for j in joints if j.joint == inputs)
+    actuator, stroke, notes = _actuation(model, found, input_map, acts)
     outputs = [j.joint for j in joints if j.coordinate == chain.output_name]
     outputs += [j.joint for j in joints if j.joint not in outputs and j.joint != inputs]
     md = ModelMetadata(
@@ -503,7 +539,7 @@ def _metadata(
     return RecognisedChain(
         name=name,
         kind=found.kind,
-        ground=bname(found.ground),
+        ground=name_of(model, mujoco.mjtObj.mjOBJ_BODY, found.ground),
         parameters=dict(found.parameters),
         metadata=md,
         chain=chain,

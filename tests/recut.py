@@ -99,6 +99,22 @@ def _quat(mat: np.ndarray) -> str:
     return _f(quat)
 
 
+def _connect(
+    loop: PlanarLoop, cut: int, form: str, frames: dict[int, tuple[np.ndarray, np.ndarray]]
+) -> tuple[str, str]:
+    """(a site in the world, or "", the connect) closing the loop at pin `cut`."""
+    sides = (cut, (cut + 1) % len(loop.pins))
+    if form == "site":
+        ground = f'<site name="cut_ground" pos="{_f(loop.pins[cut].point)}"/>' if 0 in sides else ""
+        one, two = (loop.links[k] for k in sides)
+        return ground, f'<connect name="cut" site1="cut_{one}" site2="cut_{two}"/>'
+    first, second = sorted(sides, reverse=True) if 0 in sides else sides  # body1 moves
+    pos, rot = frames[first]
+    body2 = f' body2="{loop.links[second]}"' if second else ""  # absent: the world
+    anchor = rot.T @ (loop.pins[cut].point - pos)
+    return "", f'<connect name="cut" body1="{loop.links[first]}"{body2} anchor="{_f(anchor)}"/>'
+
+
 def write(loop: PlanarLoop, cut: int, *, form: str, ctrlrange: tuple[float, float]) -> str:
     """The loop's MJCF with its tree cut at pin `cut`, closed by a `form` ("site" or
     "body") connect; a position servo on the driven pin with `ctrlrange` (qpos units)."""
@@ -138,17 +154,8 @@ def write(loop: PlanarLoop, cut: int, *, form: str, ctrlrange: tuple[float, floa
         )
 
     world = "".join(body(c, "    ") for c in children.get(0, []))
-    if form == "site":
-        if 0 in sides:
-            world += f'<site name="cut_ground" pos="{_f(loop.pins[cut].point)}"/>'
-        one, two = (loop.links[k] for k in sides)
-        connect = f'<connect name="cut" site1="cut_{one}" site2="cut_{two}"/>'
-    else:  # body1 a moving link; body2 the other, absent for the world
-        one, two = sorted(sides, reverse=True) if 0 in sides else sides
-        pos, rot = frames[one]
-        body2 = f' body2="{loop.links[two]}"' if two else ""
-        anchor = rot.T @ (loop.pins[cut].point - pos)
-        connect = f'<connect name="cut" body1="{loop.links[one]}"{body2} anchor="{_f(anchor)}"/>'
+    ground_site, connect = _connect(loop, cut, form, frames)
+    world += ground_site
     driven = loop.pins[loop.input_pin].name
     lo, hi = ctrlrange
     return f"""<mujoco model="{loop.kind}-cut-{loop.pins[cut].name}-{form}">

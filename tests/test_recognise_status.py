@@ -154,7 +154,7 @@ def test_slider_crank_driven_at_its_crank_is_judged(tmp_path: Path) -> None:
     path.write_text(xml)
     (report,) = validate_file(path, drawing=False)
     assert report.passed, report.explain()
-    assert any("crank_motor drive other joints" in f for f in report.chain["findings"])
+    assert any("(actuator(s) crank_motor move other joints" in f for f in report.chain["findings"])
 
 
 def _ranged(lo: float, hi: float) -> str:
