@@ -152,7 +152,7 @@ class Recognition:
         return [(c.name, self.spec.copy(), c.metadata, c.chain) for c in self.chains]
 
 
-def _name_unnamed(spec: mujoco.MjSpec) -> None:
+def name_unnamed(spec: mujoco.MjSpec) -> None:
     """Give every unnamed joint, body, equality, actuator and site of the copy a name (the
     metadata refers to them by name); nothing in MJCF refers to an unnamed object."""
     for what, items in (
@@ -334,7 +334,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     spec is a copy with the added sites). `path`: for messages. Raises ModelCompileError if
     MuJoCo cannot compile the spec."""
     spec = spec.copy()
-    _name_unnamed(spec)
+    name_unnamed(spec)
     model, data = _compile(spec, repr(path))
     eqs = _Equalities(model)
     ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)

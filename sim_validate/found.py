@@ -21,15 +21,18 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import SimValidateError
 from mjcf.annotate import compare_declared, describe, recognition_json
 from mjcf.custom_fields import has_metadata, read_chains
 from mjcf.errors import ModelCompileError, NothingJudgedError
+from mjcf.keyframe import at_qpos
 from mjcf.loader import load_spec
+from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
-from mjcf.recognise import Recognition, recognise
+from mjcf.recognise import RecognisedChain, Recognition, loop_site_names, recognise
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject, prepare
 
@@ -37,6 +40,14 @@ HOLD_PREFIX = "sim_validate:hold:"
 # Why a recognised chain is not judged when a pre-check (sim_validate.subject) refuses it:
 # a singular initial pose, a stroke outside the actuator's reach.
 PRE_CHECKS = "refused by the pre-checks"
+# A chain whose qpos0 is at an end of its stroke (a singular pose) is judged from the
+# analytic pose this fraction of the stroke inside it, the model's geometry unchanged.
+REGULAR_STEP = 0.1
+REGULAR_START = (
+    "qpos0 puts the chain at an end of its stroke (input {x0:.6g}), where the pre-checks "
+    "refuse it; it is judged from the analytic pose at input {x:.6g} instead, every connect "
+    "kept where MuJoCo's body form puts it at qpos0"
+)
 # The motor added on the input of a chain that no actuator drives there (a slider-crank
 # driven at its crank): the harness then drives the input by its own servo (drive.HARNESS).
 INPUT_MOTOR = "sim_validate:input_motor"
@@ -106,13 +117,12 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
             continue
         jtype = int(model.jnt_type[j])
         if jtype in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-            q0 = float(model.qpos0[model.jnt_qposadr[j]])
-            spec.add_equality(
+            spec.add_equality(  # q - qpos0 = polycoef[0]: held at qpos0 (a joint's ref)
                 name=f"{HOLD_PREFIX}{name}",
                 type=mujoco.mjtEq.mjEQ_JOINT,
                 objtype=mujoco.mjtObj.mjOBJ_JOINT,
                 name1=name,
-                data=[q0, 0, 0, 0, 0] + [0.0] * 7,
+                data=[0.0] * 12,
                 solref=solref,
                 solimp=list(HOLD_SOLIMP),
             )
@@ -169,28 +179,89 @@ def subjects_of_file(
     text = describe(rec)
     if not rec.chains:
         raise NothingJudgedError(_nothing_judged(where, rec, text), recognition_json(rec))
-    several = len(rec.chains) > 1
-    subjects, refused = [], {}
-    for c in rec.chains:
-        try:
-            subject = prepare(
-                held_spec(rec, c.metadata),
-                name=f"{name}-{c.name}" if several else name,
-                where=f"{where} ({c.name})" if several else where,
-                scenario=scenario,
-                chain=chain,
-                drawing=drawing,
-                metadata=replace(c.metadata, actuator=c.metadata.actuator or INPUT_MOTOR),
-            )
-        except SimValidateError as exc:  # this chain cannot be judged; the others can
-            refused[c.name] = str(exc)
-            continue
-        subjects.append(subject)
+    subjects, refused, notes = _prepared_chains(
+        rec, where=where, name=name, scenario=scenario, chain=chain, drawing=drawing
+    )
+    text += "".join(f"\n{note}" for note in notes)
     document = _without(recognition_json(rec), refused)
     text += "".join(f"\nchain {n!r} not judged ({PRE_CHECKS}): {why}" for n, why in refused.items())
     if not subjects:
         raise NothingJudgedError(_nothing_judged(where, rec, text), document)
     return Found(subjects, text, document, tuple(compare_declared(rec, rec.model)))
+
+
+def _prepared_chains(
+    rec: Recognition,
+    *,
+    where: str,
+    name: str,
+    scenario: Scenario,
+    chain: Chain[Any] | None,
+    drawing: bool,
+) -> tuple[list[Subject], dict[str, str], list[str]]:
+    """Each chain's subject, or why the pre-checks refuse it; a chain refused at an end of
+    its stroke is tried again from a regular pose (_from_regular_pose), said in a note."""
+    several = len(rec.chains) > 1
+    moved: Recognition | None = None
+    subjects: list[Subject] = []
+    refused: dict[str, str] = {}
+    notes: list[str] = []
+    for c in rec.chains:
+        tries = [(rec, c.metadata)]
+        if _at_stroke_end(c):
+            moved = moved or _from_regular_pose(rec)
+            again = [k for k in moved.chains if k.name == c.name] if moved else []
+            tries += [(moved, again[0].metadata)] if moved and again else []
+        for r, md in tries:
+            try:
+                subjects.append(
+                    prepare(
+                        held_spec(r, md),
+                        name=f"{name}-{c.name}" if several else name,
+                        where=f"{where} ({c.name})" if several else where,
+                        scenario=scenario,
+                        chain=chain,
+                        drawing=drawing,
+                        metadata=replace(md, actuator=md.actuator or INPUT_MOTOR),
+                    )
+                )
+            except SimValidateError as exc:  # this chain cannot be judged; the others can
+                refused.setdefault(c.name, str(exc))
+                continue
+            refused.pop(c.name, None)
+            if r is not rec:
+                x = md.initial_input
+                notes.append(f"{c.name}: " + REGULAR_START.format(x0=c.metadata.initial_input, x=x))
+            break
+    return subjects, refused, notes
+
+
+def _at_stroke_end(c: RecognisedChain) -> bool:
+    lo, hi = c.metadata.stroke
+    x0 = c.metadata.initial_input
+    return min(x0 - lo, hi - x0) <= REGULAR_STEP * (hi - lo)
+
+
+def _from_regular_pose(rec: Recognition) -> Recognition | None:
+    """The model rewritten to start every chain that qpos0 puts at an end of its stroke
+    (a singular configuration, as Cassie's feet) at the analytic pose REGULAR_STEP into
+    it, every connect in site form at the points MuJoCo's body form defines at qpos0 (the
+    geometry as written), and recognised again; None when no chain is at an end."""
+    ends = [c for c in rec.chains if _at_stroke_end(c)]
+    if not ends:
+        return None
+    qpos = np.array(rec.model.qpos0)
+    for c in ends:
+        (lo, hi), x0 = c.metadata.stroke, c.metadata.initial_input
+        x = x0 + REGULAR_STEP * (hi - lo) * (1 if x0 - lo < hi - x0 else -1)
+        adr, values = pose_qpos(rec.model, c.metadata, c.chain, x)
+        qpos[adr] = values
+    spec = rec.spec.copy()
+    for eq in spec.equalities:
+        if eq.type == mujoco.mjtEq.mjEQ_CONNECT and eq.objtype == mujoco.mjtObj.mjOBJ_BODY:
+            eq.name1, eq.name2 = loop_site_names(eq.name)
+            eq.objtype = mujoco.mjtObj.mjOBJ_SITE
+    return recognise(at_qpos(spec, qpos), path="the model with its chains moved into their strokes")
 
 
 def _without(document: dict[str, Any], refused: dict[str, str]) -> dict[str, Any]:
