@@ -111,3 +111,21 @@ def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> No
     assert "couples 'right_driver_joint' and 'left_driver_joint'" in reports[0].found or (
         "couples 'left_driver_joint' and 'right_driver_joint'" in reports[0].found
     )
+
+
+def test_cassie_feet_are_judged_from_a_regular_pose() -> None:
+    """Cassie's zero pose folds each foot linkage onto its limit angle (mobility 2 there):
+    each foot four-bar is judged from the analytic pose 10 % into its stroke instead, the
+    connects kept where MuJoCo's body form puts them at qpos0; the achilles loops, through
+    a ball joint, are listed as spatial and not judged."""
+    reports = validate_file(MODELS / "agility_cassie.xml", drawing=False)
+    assert [r.name for r in reports] == [
+        "agility-cassie-left-foot-crank",
+        "agility-cassie-right-foot-crank",
+    ]
+    assert "judged from the analytic pose at input" in reports[0].found
+    assert sum(lp["status"] == "judged" for lp in reports[0].loops) == 2
+    assert [lp["reason"] for lp in reports[0].loops if lp["status"] != "judged"] == [
+        "spatial",
+        "spatial",
+    ]
