@@ -1,12 +1,13 @@
 """Which analytic chain a loop (or two loops sharing a link) is, by topology alone, and its
 parameters measured in the chain's plane.
 
-A loop's pins in cycle order from the ground (`mjcf.tree.LoopPath`), the cut counted as a
-pin, give its kind: four hinges a four-bar (input: the actuated grounded hinge); three
-hinges and a slide between two of them a cylinder crank (3R1P type II); a slide on the
-ground and three hinges a slider-crank (3R1P type I); a cylinder crank and a four-bar
-sharing the cylinder crank's output link and its ground pivot a series (the excavator's
-bucket linkage). Anything else is refused with what was found: a kind is never guessed.
+A loop's pins in cycle order from the ground (`mjcf.tree.LoopPath`, whatever pin the tree
+is cut at), the cut counted as a hinge, give its kind: the cycle of joint types read
+either way round must be a kind record's `Signature` (where both ways match, the way whose
+input pin an actuator drives); two loops sharing the first's crank pivot are the series
+whose record names their kinds as its parts (the excavator's bucket linkage). Anything
+else is refused with why (`Refused`: spatial or unknown topology) and what was found: a
+kind is never guessed.
 
 Plane: normal to the hinge axes (the direction most of them point along), in-plane
 coordinates (e1, e2) from `mjcf.measure.plane_basis`, so a hinge turning its child

@@ -1,8 +1,10 @@
 """Measure, from a compiled model at its initial pose, the chain the model really is.
 
-The model's geometry is where its joints turn and where its loops close: the hinge anchors
-and slide axes (`data.xanchor`, `data.xaxis`) and the sites the loop-closing connects pull
-together, each projected onto the mechanism's plane: normal to its hinge axes, oriented so
+The model's geometry is where its joints turn and where its loops close: each loop the
+metadata names, as the cycle of its pins (`mjcf.tree.loop_path`: hinge anchors, slide axes,
+the connect's point on each side) turned to the kind's signature by where it is cut, and
+measured by the kind record's measurer (`mjcf.kind_measures`, the recogniser's too), in the
+mechanism's plane: normal to its hinge axes, oriented so
 that the mapped hinges turn counter-clockwise (`JointMap.sign` times the axis; for the
 builder's models, axes (0, -1, 0), that is the world x-z plane). From them come the chain's
 parameters (link lengths, the signed offset e, the angle alpha of a series chain), its
