@@ -25,6 +25,7 @@ Angles as input: theta2 is taken modulo 2 pi; it is reduced into the representat
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -190,9 +191,13 @@ class FourBar:
         lo, hi = self.input_range()
         found = [lo, hi] if hi - lo < TWO_PI else []
         c_plus, c_minus = self._cos_limits()
-        if c_minus == 1.0 and lo < 0.0 < hi:
+        # A change point measured from a model is one to round-off (lengths from anchors):
+        # decided as grashof() decides it, so a parallelogram keeps its change points.
+        change = self.grashof() is GrashofClass.CHANGE_POINT
+        if (c_minus == 1.0 or (change and abs(c_minus - 1.0) <= RANGE_SLACK)) and lo < 0.0 < hi:
             found.append(0.0)
-        if c_plus == -1.0 and lo < np.pi <= hi and np.pi not in found:
+        near_pi = c_plus == -1.0 or (change and abs(c_plus + 1.0) <= RANGE_SLACK)
+        if near_pi and lo < np.pi <= hi and np.pi not in found:
             found.append(float(np.pi))
         return tuple(sorted(found))
 
@@ -316,6 +321,18 @@ class FourBar:
 
     # --- singularities ------------------------------------------------------------
 
+    def _limit_singularity(self, t: float, b: int) -> Singularity:
+        try:
+            t4 = float(self.pose(t, branch=b)["theta4"])
+        except SingularityError:  # the rhombus' change point: B anywhere on its circle
+            t4 = math.nan
+        return Singularity(
+            SingularityKind.INVERSE_ZERO,
+            t,
+            t4,
+            "limit angle of the crank: coupler and rocker collinear",
+        )
+
     def singularities(self, *, branch: int) -> tuple[Singularity, ...]:
         """Within `input_range`, on `branch`:
 
@@ -327,20 +344,12 @@ class FourBar:
           (l1^2 + r^2 - l4^2) / (2 l1 r), r = |O2 B|; each solution lies on the branch of
           sign(e3 x e4). Folded toggles with l2 = l3 (r = 0, B on O2) are not listed.
 
-        For the degenerate l1 = l2 with l3 = l4, whose limit angle theta2 = 0 puts A on O4
-        with B anywhere on its circle, SingularityError (no output value exists there)."""
+        For the degenerate l1 = l2 with l3 = l4 (a rhombus), whose limit angle theta2 = 0
+        puts A on O4 with B anywhere on its circle, that change point is listed with output
+        NaN: no output value exists there, and a chain is judged on the singularity-free
+        piece around its initial pose, which never contains it."""
         b = check_branch(branch)
-        found: list[Singularity] = []
-        for t in self.limit_angles():
-            t4 = float(self.pose(t, branch=b)["theta4"])
-            found.append(
-                Singularity(
-                    SingularityKind.INVERSE_ZERO,
-                    t,
-                    t4,
-                    "limit angle of the crank: coupler and rocker collinear",
-                )
-            )
+        found = [self._limit_singularity(t, b) for t in self.limit_angles()]
         lo, hi = self.input_range()
         for r, sign3, label in (
             (self.l2 + self.l3, 1.0, "extended"),

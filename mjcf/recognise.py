@@ -28,13 +28,13 @@ import numpy as np
 
 from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
-from mjcf.classify import classify, describe_loop
+from mjcf.classify import UNKNOWN, Refused, classify, describe_loop
 from mjcf.constraints import mobility
 from mjcf.errors import ModelCompileError
-from mjcf.kinds import parameter_units
+from mjcf.kinds import KINDS, parameter_units
 from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
-from mjcf.model_stroke import input_stroke
+from mjcf.model_stroke import input_stroke, model_range_fits
 from mjcf.tree import (
     JOINT_DOFS,
     JOINT_TYPES,
@@ -85,13 +85,30 @@ class FreeInput:
     body: str = ""  # the body it moves, e.g. "cab"
 
 
+INACTIVE, FLEX, COUPLED = "inactive", "flex", "coupled"  # more reasons a loop is not judged
+
+
 @dataclass(frozen=True)
 class UnrecognisedLoop:
-    """A loop the recogniser could not name, with what it found."""
+    """A loop that is not judged: why (`reason`: SPATIAL, UNKNOWN, INACTIVE, FLEX or
+    COUPLED) and what was found."""
 
     equality: str
     ground: str
     found: str  # in words: the reason, the joint types and bodies on the path
+    reason: str = UNKNOWN
+    joints: tuple[str, ...] = ()  # the joints on its path (held still while chains are judged)
+
+
+@dataclass(frozen=True)
+class LoopStatus:
+    """Every loop-closing equality of the model, judged or not (and why not)."""
+
+    equality: str
+    judged: bool
+    chain: str  # the chain it closes ("" when not judged)
+    reason: str  # "" when judged, else UnrecognisedLoop.reason
+    found: str  # in words ("" when judged)
 
 
 @dataclass(frozen=True)
@@ -107,6 +124,20 @@ class Recognition:
     mobility: int  # nv - rank of the equality Jacobian at qpos0
     expected_mobility: int  # sum of the chains' (1 each) and the free inputs' dofs
     findings: tuple[str, ...] = field(default=())
+    # Joint and tendon equalities (a gripper's mimic): each removes one degree of freedom
+    # from the expected mobility; a chain is judged with them removed (sim_validate.found).
+    couplings: tuple[str, ...] = field(default=())
+
+    @property
+    def loops(self) -> tuple[LoopStatus, ...]:
+        """Every loop with its status: the judged ones (by chain), then the others."""
+        judged = [
+            LoopStatus(lp.equality, True, c.name, "", "")
+            for c in self.chains
+            for lp in c.metadata.loops
+        ]
+        others = [LoopStatus(u.equality, False, "", u.reason, u.found) for u in self.unrecognised]
+        return (*judged, *others)
 
     def chain(self, name: str) -> RecognisedChain:
         """The chain called `name` (KeyError listing the names if none)."""
@@ -121,7 +152,7 @@ class Recognition:
         return [(c.name, self.spec.copy(), c.metadata, c.chain) for c in self.chains]
 
 
-def _name_unnamed(spec: mujoco.MjSpec) -> None:
+def name_unnamed(spec: mujoco.MjSpec) -> None:
     """Give every unnamed joint, body, equality, actuator and site of the copy a name (the
     metadata refers to them by name); nothing in MJCF refers to an unnamed object."""
     for what, items in (
@@ -156,6 +187,28 @@ def _groups(paths: list[LoopPath]) -> list[list[LoopPath]]:
     return sorted(groups, key=lambda g: g[0].equality)
 
 
+def _moved_joints(model: mujoco.MjModel, a: int) -> list[int]:
+    """The joints actuator `a` moves: its joint, or each joint of its fixed tendon."""
+    trn, target = int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0])
+    if trn == int(mujoco.mjtTrn.mjTRN_JOINT):
+        return [target]
+    if trn != int(mujoco.mjtTrn.mjTRN_TENDON):
+        return []
+    wraps = range(
+        int(model.tendon_adr[target]), int(model.tendon_adr[target] + model.tendon_num[target])
+    )
+    return [
+        int(model.wrap_objid[w])
+        for w in wraps
+        if int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+    ]
+
+
+def _driven(model: mujoco.MjModel) -> set[int]:
+    """The joints some actuator moves (to tell a loop's input from its output)."""
+    return {j for a in range(model.nu) for j in _moved_joints(model, a)}
+
+
 def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
     """Joint id -> the actuators with a joint transmission on it, in model order."""
     out: dict[int, list[int]] = {}
@@ -175,78 +228,279 @@ def _local(data: mujoco.MjData, body: int, world: Any) -> Any:
     return data.xmat[body].reshape(3, 3).T @ (np.asarray(world) - data.xpos[body])
 
 
-def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
-    """The chains, free inputs and unrecognised loops of `spec` (not modified: the
-    result's spec is a copy with the added sites). `path`: for messages. Raises
-    ModelCompileError if MuJoCo cannot compile the spec."""
-    spec = spec.copy()
-    _name_unnamed(spec)
-    model, data = _compile(spec, repr(path))
-    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
+class _Equalities:
+    """The model's equalities by what they do at qpos0."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        def of(eq_type: mujoco.mjtEq, *, active: bool = True) -> list[int]:
+            return [
+                e
+                for e in range(model.neq)
+                if int(model.eq_type[e]) == int(eq_type) and bool(model.eq_active0[e]) == active
+            ]
+
+        self.connects = of(mujoco.mjtEq.mjEQ_CONNECT)
+        self.welds = of(mujoco.mjtEq.mjEQ_WELD)
+        self.inactive = of(mujoco.mjtEq.mjEQ_CONNECT, active=False)
+        self.flex = of(mujoco.mjtEq.mjEQ_FLEX)
+        self.couplings = of(mujoco.mjtEq.mjEQ_JOINT) + of(mujoco.mjtEq.mjEQ_TENDON)
+        known = (*self.connects, *self.welds, *self.flex, *self.couplings)
+        self.others = [e for e in range(model.neq) if model.eq_active0[e] and e not in known]
+
+
+def _not_judged(model: mujoco.MjModel, eqs: _Equalities) -> list[UnrecognisedLoop]:
+    """The inactive connects and the flex equalities, each with why it is not judged."""
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
+    out = [
+        UnrecognisedLoop(
+            ename(e), "", 'inactive at the start (active="false"): the model runs without it',
+            INACTIVE,
+        )
+        for e in eqs.inactive
+    ]  # fmt: skip
+    out += [
+        UnrecognisedLoop(
+            ename(e), "", "a flex equality (a deformable body, not a rigid-link chain)", FLEX
+        )
+        for e in eqs.flex
+    ]
+    return out
+
+
+def _classified(
+    model: mujoco.MjModel, paths: list[LoopPath], driven: set[int]
+) -> tuple[list[tuple[list[Classified], list[LoopPath]]], list[UnrecognisedLoop]]:
+    """The loop groups that are known chains, and the loops of the others with why not."""
     bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
-    active = [e for e in range(model.neq) if model.eq_active0[e]]
-    connects = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_CONNECT)]
-    welds = [e for e in active if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_WELD)]
+    chains: list[tuple[list[Classified], list[LoopPath]]] = []
+    unrecognised = []
+    for group in _groups(paths):
+        found = classify(group, driven)
+        if isinstance(found, Refused):
+            words = "; ".join(describe_loop(p, model) for p in group)
+            unrecognised += [
+                UnrecognisedLoop(
+                    ename(p.equality),
+                    bname(p.ground),
+                    f"{found.found} ({words})",
+                    found.reason,
+                    tuple(name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in p.joints()),
+                )
+                for p in group
+            ]
+        else:
+            chains.append((found, group))
+    return chains, unrecognised
+
+
+def _free_inputs(
+    model: mujoco.MjModel, skip: set[int], acts: dict[int, list[int]]
+) -> list[FreeInput]:
+    """Every joint not in `skip` (the loops' and the welded ones)."""
+    out = []
+    for j in range(model.njnt):
+        if j in skip:
+            continue
+        jtype = JOINT_TYPES[int(model.jnt_type[j])]
+        actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else ""
+        body = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[j]))
+        out.append(
+            FreeInput(
+                name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j),
+                jtype,
+                JOINT_DOFS[jtype],
+                actuator,
+                body,
+            )
+        )
+    return out
+
+
+def _loop_sites(spec: mujoco.MjSpec, model: mujoco.MjModel, equalities: list[int]) -> None:
+    """A site on each side of every body-form connect among `equalities` (at MuJoCo's own
+    two anchors, each in its body's frame), so that every closure can be measured."""
+    for e in equalities:
+        if int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
+            continue
+        s1, s2 = loop_site_names(name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e))
+        a, b = int(model.eq_obj1id[e]), max(int(model.eq_obj2id[e]), 0)
+        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, a), s1, model.eq_data[e][0:3])
+        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, b), s2, model.eq_data[e][3:6])
+
+
+def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
+    """The chains, free inputs and loops not judged of `spec` (not modified: the result's
+    spec is a copy with the added sites). `path`: for messages. Raises ModelCompileError if
+    MuJoCo cannot compile the spec."""
+    spec = spec.copy()
+    name_unnamed(spec)
+    model, data = _compile(spec, repr(path))
+    eqs = _Equalities(model)
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
     findings = [
         f"equality {ename(e)!r} ({mujoco.mjtEq(int(model.eq_type[e])).name}) is neither a "
         f"connect nor a weld: not part of any chain, its rows count in the mobility"
-        for e in active
-        if e not in connects and e not in welds
+        for e in eqs.others
     ]
-    paths = [loop_path(model, data, e) for e in connects]
-    welded = sorted({j for e in welds for j in path_joints(model, *equality_bodies(model, e))})
+    paths = [loop_path(model, data, e) for e in eqs.connects]
+    welded = sorted({j for e in eqs.welds for j in path_joints(model, *equality_bodies(model, e))})
     acts = _actuators(model)
-    chains: list[tuple[Classified, list[LoopPath]]] = []
-    unrecognised = []
-    for group in _groups(paths):
-        found = classify(group, set(acts), model)
-        if isinstance(found, str):
-            words = "; ".join(describe_loop(p, model) for p in group)
-            for p in group:
-                unrecognised.append(
-                    UnrecognisedLoop(ename(p.equality), bname(p.ground), f"{found} ({words})")
-                )
-        else:
-            chains.append((found, group))
-    in_loops = {j for p in paths for j in p.joints()}
-    free = [
-        FreeInput(
-            jname(j),
-            JOINT_TYPES[int(model.jnt_type[j])],
-            JOINT_DOFS[JOINT_TYPES[int(model.jnt_type[j])]],
-            name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, acts[j][0]) if j in acts else "",
-            bname(int(model.jnt_bodyid[j])),
-        )
-        for j in range(model.njnt)
-        if j not in in_loops and j not in welded
-    ]
+    chains, unrecognised = _classified(model, paths, _driven(model))
+    unrecognised += _not_judged(model, eqs)
+    free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
     recognised = []
-    for found, group in chains:
-        name = bname(int(model.jnt_bodyid[found.output_joint]))
+    for views, group in chains:
+        found = _preferred(model, views, acts)
+        name = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[found.output_joint]))
         while name in names:
             name += "_"
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
+    _loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
-    expected = len(recognised) + sum(f.dofs for f in free)
-    if unrecognised:
-        findings.append(
-            f"{len(unrecognised)} loop(s) not recognised: the expected mobility counts only "
-            f"the recognised chains"
-        )
-    if mob != expected and not unrecognised:
-        findings.append(
+    expected = len(recognised) + sum(f.dofs for f in free) - len(eqs.couplings)
+    findings += [_coupling_words(model, e) for e in eqs.couplings]
+    findings += _mobility_findings(model, mob, expected, unrecognised)
+    return Recognition(
+        spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
+        tuple(name_of(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in welded), int(mob), expected,
+        tuple(findings), tuple(ename(e) for e in eqs.couplings),
+    )  # fmt: skip
+
+
+def _coupling_words(model: mujoco.MjModel, e: int) -> str:
+    """A joint or tendon equality in words, and what judging does with it."""
+    obj = (
+        mujoco.mjtObj.mjOBJ_JOINT
+        if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
+        else mujoco.mjtObj.mjOBJ_TENDON
+    )
+    ids = [int(model.eq_obj1id[e]), int(model.eq_obj2id[e])]
+    names = " and ".join(repr(name_of(model, obj, i)) for i in ids if i >= 0)
+    coefs = " ".join(f"{c:g}" for c in model.eq_data[e][:5])
+    return (
+        f"equality {name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)!r} couples {names} "
+        f"(polycoef {coefs}): it removes one degree of freedom from the expected mobility; "
+        "each chain is judged on its own, with the couplings and every other actuator "
+        "removed and its input driven by the harness"
+    )
+
+
+def _mobility_findings(
+    model: mujoco.MjModel, mob: int, expected: int, unrecognised: list[UnrecognisedLoop]
+) -> list[str]:
+    closing = [u for u in unrecognised if u.reason not in (INACTIVE,)]
+    if closing:
+        return [
+            f"{len(closing)} loop(s) not judged: the expected mobility counts only the "
+            f"judged chains"
+        ]
+    if mob != expected:
+        return [
             f"the model's mobility is {mob} (nv {model.nv} - rank of its equality rows), but "
             f"its chains and free inputs add up to {expected}: a loop or weld is redundant "
             f"or missing"
+        ]
+    return []
+
+
+def _joint_maps(model: mujoco.MjModel, found: Classified) -> list[JointMap]:
+    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose."""
+    pose = {
+        k: float(v) for k, v in found.chain.pose(found.initial_input, branch=found.branch).items()
+    }
+    joints = []
+    for r in found.joints:
+        qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
+        value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
+        offset = value - r.sign * qpos0
+        if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            offset = wrap(offset)
+        name = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, r.joint)
+        joints.append(JointMap(name, r.role, r.coordinate, r.relative_to, offset, r.sign))
+    return joints
+
+
+def _preferred(
+    model: mujoco.MjModel, views: list[Classified], acts: dict[int, list[int]]
+) -> Classified:
+    """Of the views of a chain that fit, the first whose model-given stroke (ctrlrange or
+    joint range) reaches into its initial piece: a joint range may hold only the mirror."""
+    for view in views:
+        input_map = next(
+            j for j in _joint_maps(model, view)
+            if j.joint == name_of(model, mujoco.mjtObj.mjOBJ_JOINT, view.input_joint)
+        )  # fmt: skip
+        if model_range_fits(model, view, input_map, acts.get(view.input_joint, [-1])[0]):
+            return view
+    return views[0]
+
+
+def _loops_and_sites(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    found: Classified,
+    *,
+    group: list[LoopPath],
+    name: str,
+) -> tuple[list[Loop], dict[str, str]]:
+    """The metadata's loops and the site of each analytic point: a connect's site on its
+    first side, a joint's anchor as a site added on the joint's parent body."""
+    loops, sites = [], {}
+    for p in group:
+        eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)
+        a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
+        if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
+            s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
+        else:  # body form: the sites _loop_sites adds at MuJoCo's own two anchors
+            s1, s2 = loop_site_names(eq)
+        point = found.cuts[p.equality]
+        loops.append(Loop(eq, point, s1, s2))
+        sites[point] = s1
+    for point, (joint, world) in found.points.items():
+        if joint >= 0 and point not in sites:
+            parent = int(model.body_parentid[model.jnt_bodyid[joint]])
+            site = point_site_name(name, point)
+            _add_site(
+                spec,
+                name_of(model, mujoco.mjtObj.mjOBJ_BODY, parent),
+                site,
+                _local(data, parent, world),
+            )
+            sites[point] = site
+    parts = KINDS[found.kind].signature.parts
+    if parts:  # a series: the second's crank pivot is the first's
+        first = KINDS[parts[0]].signature.points[0]
+        sites.setdefault(SECOND_PREFIX + KINDS[parts[1]].signature.points[0], sites[first])
+    return loops, sites
+
+
+def _actuation(
+    model: mujoco.MjModel, found: Classified, input_map: JointMap, acts: dict[int, list[int]]
+) -> tuple[str, tuple[float, float], list[str]]:
+    """The actuator on the chain's input ("" when none), its stroke and the notes."""
+    on_input = acts.get(found.input_joint, [])
+    actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, on_input[0]) if on_input else ""
+    stroke, notes = input_stroke(model, found, input_map, on_input[0] if on_input else -1)
+    if not actuator:
+        chain_joints = {r.joint for r in found.joints}
+        elsewhere = [
+            name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            for a in range(model.nu)
+            if chain_joints & set(_moved_joints(model, a))
+        ]
+        moving = (
+            f" (actuator(s) {', '.join(elsewhere)} move other joints of it)" if elsewhere else ""
         )
-    return Recognition(
-        spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
-        tuple(jname(j) for j in welded), int(mob), expected, tuple(findings),
-    )  # fmt: skip
+        notes.append(
+            f"no actuator drives the input joint {input_map.joint!r} alone{moving}: the chain is "
+            "judged driven at its input by an actuator added for the run"
+        )
+    return actuator, stroke, notes
 
 
 def _metadata(
@@ -260,46 +514,12 @@ def _metadata(
     acts: dict[int, list[int]],
 ) -> RecognisedChain:
     """The builder's metadata for a classified chain, adding the sites it names to `spec`."""
-    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
-    bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
     chain, branch, x0 = found.chain, found.branch, found.initial_input
-    pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
-    joints = []
-    for r in found.joints:
-        qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
-        value = pose[r.coordinate] - (pose[r.relative_to] if r.relative_to else 0.0)
-        offset = value - r.sign * qpos0
-        if int(model.jnt_type[r.joint]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            offset = wrap(offset)
-        joints.append(JointMap(jname(r.joint), r.role, r.coordinate, r.relative_to, offset, r.sign))
-    loops, sites = [], {}
-    for p in group:
-        eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)
-        a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
-        if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
-            s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
-        else:  # body form: MuJoCo's own two anchors, each in its body's frame
-            s1, s2 = loop_site_names(eq)
-            _add_site(spec, bname(a), s1, model.eq_data[p.equality][0:3])
-            _add_site(spec, bname(max(b, 0)), s2, model.eq_data[p.equality][3:6])
-        point = found.cuts[p.equality]
-        loops.append(Loop(eq, point, s1, s2))
-        sites[point] = s1
-    for point, (joint, world) in found.points.items():
-        if joint >= 0 and point not in sites:
-            parent = int(model.body_parentid[model.jnt_bodyid[joint]])
-            site = point_site_name(name, point)
-            _add_site(spec, bname(parent), site, _local(data, parent, world))
-            sites[point] = site
-    if "R" in sites and SECOND_PREFIX + "O2" in found.chain.points(x0, branch=branch):
-        sites.setdefault(SECOND_PREFIX + "O2", sites["R"])  # a series: its second's crank pivot
-    inputs = jname(found.input_joint)
+    joints = _joint_maps(model, found)
+    loops, sites = _loops_and_sites(spec, model, data, found, group=group, name=name)
+    inputs = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, found.input_joint)
     input_map = next(j for j in joints if j.joint == inputs)
-    on_input = acts.get(found.input_joint, [])
-    actuator = name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, on_input[0]) if on_input else ""
-    stroke, notes = input_stroke(model, found, input_map, on_input[0] if on_input else -1)
-    if not actuator:
-        notes.append(f"no actuator drives the input joint {inputs!r}")
+    actuator, stroke, notes = _actuation(model, found, input_map, acts)
     outputs = [j.joint for j in joints if j.coordinate == chain.output_name]
     outputs += [j.joint for j in joints if j.joint not in outputs and j.joint != inputs]
     md = ModelMetadata(
@@ -319,7 +539,7 @@ def _metadata(
     return RecognisedChain(
         name=name,
         kind=found.kind,
-        ground=bname(found.ground),
+        ground=name_of(model, mujoco.mjtObj.mjOBJ_BODY, found.ground),
         parameters=dict(found.parameters),
         metadata=md,
         chain=chain,
