@@ -18,7 +18,7 @@ import math
 import mujoco
 import numpy as np
 
-from mjcf.errors import ModelCompileError
+from mjcf.compile import compile_spec
 
 
 def keyframe_names(model: mujoco.MjModel) -> list[str]:
@@ -36,10 +36,7 @@ def at_keyframe(spec: mujoco.MjSpec, key: int) -> mujoco.MjSpec:
 
 
 def _compiled(spec: mujoco.MjSpec) -> mujoco.MjModel:
-    try:
-        return spec.compile()
-    except ValueError as exc:
-        raise ModelCompileError(f"MuJoCo cannot compile the model: {str(exc).strip()}") from exc
+    return compile_spec(spec, "the model")
 
 
 def at_qpos(spec: mujoco.MjSpec, qpos: np.ndarray) -> mujoco.MjSpec:

@@ -29,8 +29,8 @@ import numpy as np
 from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
 from mjcf.classify import UNKNOWN, Refused, classify, describe_loop
+from mjcf.compile import compile_spec
 from mjcf.constraints import mobility
-from mjcf.errors import ModelCompileError
 from mjcf.kinds import KINDS, parameter_units
 from mjcf.loop_geometry import Classified
 from mjcf.metadata import JointMap, Loop, ModelMetadata
@@ -168,10 +168,7 @@ def name_unnamed(spec: mujoco.MjSpec) -> None:
 
 
 def _compile(spec: mujoco.MjSpec, where: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise ModelCompileError(f"MuJoCo cannot compile {where}: {str(exc).strip()}") from exc
+    model = compile_spec(spec, where)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     return model, data

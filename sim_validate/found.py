@@ -1,9 +1,9 @@
 """From a model file to the subjects the pipeline judges: the chain its metadata declares,
 or every chain found in it when it declares none (or several).
 
-A model carrying the single-chain metadata the builder writes is one subject, as before;
-its metadata is then also checked against what `mjcf.recognise` finds in the model, and
-each difference is named. Any other model, the ones the suite did not build, is recognised
+A model carrying the single-chain metadata the builder writes is one subject; its
+metadata is then also checked against what `mjcf.recognise` finds in the model, and each
+difference is named. Any other model, the ones the suite did not build, is recognised
 (`mjcf.recognise`): each chain found becomes a subject of its own, judged on a copy of the
 model in which every other input (the other chains' inputs and the free inputs) is held at
 its initial value by a joint equality added for the run (a free joint by a weld; holding
@@ -26,8 +26,9 @@ import numpy as np
 from analytic.chain import Chain
 from analytic.errors import SimValidateError
 from mjcf.annotate import compare_declared, describe, recognition_json
+from mjcf.compile import compile_spec
 from mjcf.custom_fields import has_metadata, read_chains
-from mjcf.errors import ModelCompileError, NothingJudgedError
+from mjcf.errors import NothingJudgedError
 from mjcf.keyframe import at_qpos
 from mjcf.loader import load_spec
 from mjcf.measure import pose_qpos
@@ -71,10 +72,7 @@ class Found:
 
 def _declared_single(spec: mujoco.MjSpec, where: str) -> bool:
     """Whether the model carries the single-chain metadata layout."""
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise ModelCompileError(f"MuJoCo cannot compile {where!r}: {str(exc).strip()}") from exc
+    model = compile_spec(spec, repr(where))
     if not has_metadata(model):
         return False
     return set(read_chains(model)) == {""}

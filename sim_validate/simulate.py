@@ -23,7 +23,7 @@ from sim_validate.trace import FloatArray
 # between calls, so this bounds how late a SIGINT / SIGTERM is honoured: 20,000 steps of
 # the bundled models take 0.07-0.1 s here (3.5-5 us per step), a model ten times heavier
 # still stays under a second. Trajectories of the default scenario (2,000 / 4,000 steps)
-# are one call, as before.
+# are one call.
 CHUNK_STEPS = 20_000
 
 # A velocity no mechanism of this suite reaches (|qvel| in rad/s or m/s); past it the run
