@@ -126,10 +126,15 @@ class PlanarLinkage:
     def _row_scale(self, rows: np.ndarray) -> FloatArray:
         return np.where(rows % 3 == 2, 1.0, self.size)
 
+    @cached_property
+    def row_scale(self) -> FloatArray:
+        """Per selected row: the linkage's size for a position row [m], 1 for an angle row."""
+        return self._row_scale(self.rows)
+
     def _scaled(self, q: FloatArray) -> FloatArray:
         """The selected rows of C, scaled to O(1): position rows / size, slides * size."""
         c = self.equations.jacobian(q)[self.rows]
-        return c * self.col_scale[None, :] / self._row_scale(self.rows)[:, None]
+        return c * self.col_scale[None, :] / self.row_scale[:, None]
 
     def _independent_rows(self) -> np.ndarray:
         c = self.equations.jacobian(self.q0)
@@ -154,9 +159,8 @@ class PlanarLinkage:
 
     # --- displacement ---------------------------------------------------------------
 
-    def _converged(self, q: FloatArray) -> tuple[bool, FloatArray]:
-        res = self.equations.residual(q)[self.rows]
-        return bool(np.max(np.abs(res / self._row_scale(self.rows))) <= NEWTON_TOL), res
+    def _converged(self, res: FloatArray) -> bool:
+        return bool(np.max(np.abs(res / self.row_scale)) <= NEWTON_TOL)
 
     def solve(
         self, x: ArrayLike, *, seed: ArrayLike | None = None, iterations: int = NEWTON_ITERATIONS
@@ -168,16 +172,15 @@ class PlanarLinkage:
         the seed too far); SingularityError at a singular A."""
         q = self.q0 if seed is None else np.array(seed, dtype=np.float64)
         q[self.input_index] = np.atleast_1d(np.asarray(x, dtype=np.float64))
-        dep = self.dependent
-        polished = False
+        dep, polished = self.dependent, False
         for _ in range(iterations):
-            ok, res = self._converged(q)
+            res, c = self.equations.evaluate(q)
+            res, ok = res[self.rows], self._converged(res[self.rows])
             if ok and polished:
                 return q
             polished = ok  # one more step once converged: the error falls to round-off
-            a = self.equations.jacobian(q)[self.rows][:, dep]
             try:
-                q[dep] -= np.linalg.solve(a, res)
+                q[dep] -= np.linalg.solve(c[self.rows][:, dep], res)
             except np.linalg.LinAlgError as err:
                 raise SingularityError(
                     f"Newton met a singular configuration (A = dF/d(dependent) singular) "
@@ -185,7 +188,7 @@ class PlanarLinkage:
                 ) from err
             if not np.all(np.isfinite(q)):
                 break
-        if self._converged(q)[0]:
+        if np.all(np.isfinite(q)) and self._converged(self.equations.residual(q)[self.rows]):
             return q
         raise AssemblyError(
             f"the loops do not close for inputs {self._fmt(x)}: Newton did not converge in "

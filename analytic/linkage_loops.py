@@ -34,85 +34,77 @@ from analytic.chain import FloatArray
 from analytic.linkage_graph import LinkageGraph, Prismatic
 
 
-@dataclass(frozen=True)
-class _LoopArrays:
-    joints: np.ndarray  # (k,) joint indices
-    sense: FloatArray  # (k,)
-    revolute: np.ndarray  # (k,) bool
-    d: FloatArray  # (k, 2) vectors across the links [m]
-    u: FloatArray  # (k, 2) sliding directions (0 for a revolute)
-
-
 def _perp(v: FloatArray) -> FloatArray:
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
 
 
-def _rotate(phi: FloatArray, v: FloatArray) -> FloatArray:
-    c, s = np.cos(phi), np.sin(phi)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
 @dataclass(frozen=True)
 class LoopEquations:
-    """Residual and constraint Jacobian of every loop of `graph` (3 rows per loop)."""
+    """Residual and constraint Jacobian of every loop of `graph` (3 rows per loop). The
+    loops' joints are laid end to end in flat arrays (one entry per joint of each loop)
+    so that every loop is evaluated by the same few array operations."""
 
     graph: LinkageGraph
-    _loops: tuple[_LoopArrays, ...] = field(init=False, repr=False, compare=False)
     values: FloatArray = field(init=False, repr=False, compare=False)
+    _arr: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         joints = self.graph.joints
-        arrays = []
-        for loop in self.graph.loops:
-            idx = np.asarray(loop.joints)
-            p = np.array([joints[i].at for i in idx], dtype=np.float64)
-            u = np.array(
-                [j.direction if isinstance(j, Prismatic) else (0.0, 0.0) for j in
-                 (joints[i] for i in idx)],
-                dtype=np.float64,
-            )
-            revolute = np.array([not isinstance(joints[i], Prismatic) for i in idx])
-            d = p - np.roll(p, 1, axis=0)  # d_m = p_m - p_{m-1}
-            arrays.append(_LoopArrays(idx, np.asarray(loop.sense, float), revolute, d, u))
-        object.__setattr__(self, "_loops", tuple(arrays))
+        idx, sense, loop_id, d, u = [], [], [], [], []
+        for n, loop in enumerate(self.graph.loops):
+            p = np.array([joints[i].at for i in loop.joints], dtype=np.float64)
+            d.append(p - np.roll(p, 1, axis=0))  # d_m = p_m - p_{m-1}
+            idx += loop.joints
+            sense += loop.sense
+            loop_id += [n] * len(loop.joints)
+            u += [j.direction if isinstance(j, Prismatic) else (0.0, 0.0)
+                  for j in (joints[i] for i in loop.joints)]
+        ids = np.array(loop_id)
+        arr = {
+            "idx": np.array(idx), "sense": np.array(sense, dtype=np.float64), "loop": ids,
+            "revolute": np.array([not isinstance(joints[i], Prismatic) for i in idx]),
+            "d": np.concatenate(d), "u": np.array(u, dtype=np.float64),
+            "start": np.searchsorted(ids, np.arange(len(self.graph.loops))),
+        }
+        object.__setattr__(self, "_arr", arr)
         values = np.array([j.value for j in joints], dtype=np.float64)
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
 
     @property
     def n_rows(self) -> int:
-        return 3 * len(self._loops)
+        return 3 * len(self.graph.loops)
 
-    def _terms(self, loop: _LoopArrays, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(phi, w): the links' angles phi_m (k,) and the walk's vectors w_m (k, 2)."""
-        delta = q[loop.joints] - self.values[loop.joints]
-        turn = np.where(loop.revolute, loop.sense * delta, 0.0)
-        phi = np.concatenate([[0.0], np.cumsum(turn)[:-1]])
-        slide = np.where(loop.revolute, 0.0, loop.sense * delta)
-        w = _rotate(phi, loop.d + slide[:, None] * loop.u)
-        return phi, w
+    def evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(residual (3 L,), C = d residual / d q (3 L, J)) at q (module docstring):
+        per loop the rows [x [m], y [m], angle [rad]]."""
+        ar = self._arr
+        idx, sense, rev, start, loop = ar["idx"], ar["sense"], ar["revolute"], ar["start"], ar["loop"]
+        delta = sense * (q[idx] - self.values[idx])
+        turn = np.where(rev, delta, 0.0)
+        excl = np.cumsum(turn) - turn  # turns before each joint, loops laid end to end
+        phi = excl - excl[start][loop]
+        c, s = np.cos(phi), np.sin(phi)
+        v = ar["d"] + np.where(rev, 0.0, delta)[:, None] * ar["u"]
+        w = np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=-1)
+        total = np.add.reduceat(w, start, axis=0)
+        res = np.column_stack([total, np.add.reduceat(turn, start)]).reshape(-1)
+        inclusive = np.cumsum(w, axis=0)
+        before = inclusive[start] - w[start]
+        after = total[loop] - (inclusive - before[loop])  # sum of w_n, n > m, in the loop
+        slide = np.stack([c * ar["u"][:, 0] - s * ar["u"][:, 1],
+                          s * ar["u"][:, 0] + c * ar["u"][:, 1]], axis=-1)
+        col = np.where(rev[:, None], _perp(after), slide) * sense[:, None]
+        jac = np.zeros((self.n_rows, len(self.values)))
+        np.add.at(jac, (3 * loop, idx), col[:, 0])
+        np.add.at(jac, (3 * loop + 1, idx), col[:, 1])
+        np.add.at(jac, (3 * loop + 2, idx), np.where(rev, sense, 0.0))
+        return res, jac
 
     def residual(self, q: FloatArray) -> FloatArray:
         """The loop-closure residual (3 L,): per loop [x [m], y [m], angle [rad]]."""
-        out = np.empty(self.n_rows)
-        for n, loop in enumerate(self._loops):
-            _, w = self._terms(loop, q)
-            delta = q[loop.joints] - self.values[loop.joints]
-            out[3 * n : 3 * n + 2] = w.sum(axis=0)
-            out[3 * n + 2] = float(np.sum(np.where(loop.revolute, loop.sense * delta, 0.0)))
-        return out
+        return self.evaluate(q)[0]
 
     def jacobian(self, q: FloatArray) -> FloatArray:
         """C = d residual / d q, shape (3 L, J) (module docstring)."""
-        out = np.zeros((self.n_rows, len(self.values)))
-        for n, loop in enumerate(self._loops):
-            phi, w = self._terms(loop, q)
-            after = np.cumsum(w[::-1], axis=0)[::-1] - w  # sum_{n > m} w_n
-            slide_dir = _rotate(phi, loop.u)
-            col = np.where(loop.revolute[:, None], _perp(after), slide_dir)
-            col = col * loop.sense[:, None]
-            for m, j in enumerate(loop.joints):  # a joint may appear in a loop only once
-                out[3 * n : 3 * n + 2, j] += col[m]
-                if loop.revolute[m]:
-                    out[3 * n + 2, j] += loop.sense[m]
-        return out
+        return self.evaluate(q)[1]
