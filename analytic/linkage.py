@@ -196,6 +196,68 @@ class PlanarLinkage:
             f"from the seed pose); keep the inputs within the range or use follow()"
         )
 
+    def solve_batch(
+        self, x: FloatArray, seeds: FloatArray, *, iterations: int = NEWTON_ITERATIONS
+    ) -> tuple[FloatArray, np.ndarray]:
+        """`solve` for n configurations at once: inputs x (n, M) from seeds (n, J); returns
+        (q (n, J), converged (n,) bool) instead of raising, so that the caller can retry
+        the few that did not converge another way."""
+        q = np.array(seeds, dtype=np.float64)
+        q[:, self.input_index] = x
+        dep = self.dependent
+        done = np.zeros(len(q), dtype=bool)
+        polished = np.zeros(len(q), dtype=bool)
+        for _ in range(iterations):
+            active = ~done
+            if not active.any():
+                break
+            res, c = self.equations.evaluate(q[active])
+            res = res[:, self.rows]
+            ok = np.max(np.abs(res / self.row_scale), axis=1) <= NEWTON_TOL
+            idx = np.flatnonzero(active)
+            done[idx[ok & polished[idx]]] = True
+            polished[idx] = ok
+            a = c[:, self.rows][:, :, dep]
+            singular = np.linalg.cond(a) > 1e15
+            step = np.zeros_like(res)
+            good = ~singular
+            step[good] = np.linalg.solve(a[good], res[good][..., None])[..., 0]
+            upd = q[idx]
+            upd[:, dep] -= step
+            upd[singular] = np.nan
+            keep = ~done[idx]
+            q[idx[keep]] = upd[keep]
+            done[idx[~np.all(np.isfinite(upd), axis=1)]] = True
+        res = self.equations.evaluate(q)[0][:, self.rows]
+        finite = np.all(np.isfinite(q), axis=1)
+        ok = finite & (np.max(np.abs(np.where(finite[:, None], res, np.inf) / self.row_scale),
+                              axis=1) <= NEWTON_TOL)
+        return q, ok
+
+    def jacobian_batch(self, q: FloatArray) -> FloatArray:
+        """`jacobian` for n configurations at once: (n, J, M); SingularityError if A is
+        singular at any of them."""
+        c = self.equations.evaluate(q)[1][:, self.rows]
+        a, b = c[:, :, self.dependent], c[:, :, self.input_index]
+        out = np.zeros((len(q), len(self.names), self.mobility))
+        out[:, self.input_index] = np.eye(self.mobility)
+        try:
+            out[:, self.dependent] = -np.linalg.solve(a, b)
+        except np.linalg.LinAlgError as err:
+            raise SingularityError(
+                "J is unbounded at one of the configurations: A = dF/d(dependent) is "
+                "singular there (an output singularity); evaluate off it"
+            ) from err
+        if not np.all(np.isfinite(out)):
+            raise SingularityError("J is unbounded here: A = dF/d(dependent) is singular")
+        return out
+
+    def det_a_batch(self, q: FloatArray) -> FloatArray:
+        """`det_a` for n configurations (n,)."""
+        c = self.equations.evaluate(q)[1][:, self.rows]
+        c = c * self.col_scale[None, None, :] / self.row_scale[None, :, None]
+        return np.asarray(np.linalg.det(c[:, :, self.dependent]), dtype=np.float64)
+
     def _fmt(self, x: ArrayLike) -> str:
         vals = np.atleast_1d(np.asarray(x, dtype=np.float64))
         return ", ".join(f"{n} = {v:.9g}" for n, v in zip(self.inputs, vals, strict=False))

@@ -205,22 +205,17 @@ class LinkageChain:
                 f"{self.input_name} within that range"
             )
         flat = np.clip(flat, lo, hi)
-        out = np.empty((flat.size, len(lk.names)))
-        for n, xv in enumerate(flat):
-            k = int(np.clip(np.searchsorted(tab.x, xv) - 1, 0, len(tab.x) - 2))
-            x0, x1 = tab.x[k], tab.x[k + 1]
-            f = (xv - x0) / (x1 - x0) if x1 != x0 else 0.0
-            guess = tab.q[k] + f * (tab.q[k + 1] - tab.q[k])
-            q = lk.solve(np.array([xv]), seed=guess)
-            if np.sign(lk.det_a(q)) != tab.det_sign or not self._near(q, guess, tab, k):
-                q = self._on_arc(tab, k, xv)
-            out[n] = q
-        return out
-
-    def _near(self, q: FloatArray, guess: FloatArray, tab: Branch, k: int) -> bool:
-        """q within the table's cell around guess (not on another piece of the curve)."""
-        span = np.max(np.abs((tab.q[k + 1] - tab.q[k]) / self.linkage.col_scale))
-        return bool(np.max(np.abs((q - guess) / self.linkage.col_scale)) <= span + 1e-9)
+        k = np.clip(np.searchsorted(tab.x, flat) - 1, 0, len(tab.x) - 2)
+        x0, x1 = tab.x[k], tab.x[k + 1]
+        f = np.where(x1 != x0, (flat - x0) / np.where(x1 != x0, x1 - x0, 1.0), 0.0)
+        guess = tab.q[k] + f[:, None] * (tab.q[k + 1] - tab.q[k])
+        q, ok = lk.solve_batch(flat[:, None], guess)
+        ok &= np.sign(lk.det_a_batch(np.where(ok[:, None], q, guess))) == tab.det_sign
+        span = np.max(np.abs((tab.q[k + 1] - tab.q[k]) / lk.col_scale), axis=1)
+        ok &= np.max(np.abs((q - guess) / lk.col_scale), axis=1) <= span + 1e-9
+        for n in np.flatnonzero(~ok):  # off the table's cell: find it on the traced arc
+            q[n] = self._on_arc(tab, int(k[n]), float(flat[n]))
+        return q
 
     def _on_arc(self, tab: Branch, k: int, xv: float) -> FloatArray:
         """The point of the traced arc between table points k and k + 1 with input xv, by
@@ -261,7 +256,7 @@ class LinkageChain:
         method: `PlanarLinkage.jacobian`); SingularityError where A is singular."""
         xa = as_float_array(x, self.input_name)
         q = self._configurations(xa, branch)
-        jac = np.array([self.linkage.jacobian(qq)[:, 0] for qq in q]).reshape(q.shape)
+        jac = self.linkage.jacobian_batch(q)[:, :, 0]
         return {
             n: jac[:, i].reshape(xa.shape)
             for i, n in enumerate(self.linkage.names)

@@ -34,10 +34,6 @@ from analytic.chain import FloatArray
 from analytic.linkage_graph import LinkageGraph, Prismatic
 
 
-def _perp(v: FloatArray) -> FloatArray:
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
-
-
 @dataclass(frozen=True)
 class LoopEquations:
     """Residual and constraint Jacobian of every loop of `graph` (3 rows per loop). The
@@ -76,29 +72,40 @@ class LoopEquations:
         return 3 * len(self.graph.loops)
 
     def evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(residual (3 L,), C = d residual / d q (3 L, J)) at q (module docstring):
-        per loop the rows [x [m], y [m], angle [rad]]."""
+        """(residual (..., 3 L), C = d residual / d q (..., 3 L, J)) at q (..., J) (module
+        docstring): per loop the rows [x [m], y [m], angle [rad]]."""
+        q = np.asarray(q, dtype=np.float64)
+        batch = q.reshape(-1, q.shape[-1])
+        res, jac = self._evaluate(batch)
+        return res.reshape((*q.shape[:-1], -1)), jac.reshape((*q.shape[:-1], *jac.shape[1:]))
+
+    def _evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """`evaluate` for q of shape (n, J)."""
         ar = self._arr
-        idx, sense, rev, start, loop = ar["idx"], ar["sense"], ar["revolute"], ar["start"], ar["loop"]
-        delta = sense * (q[idx] - self.values[idx])
+        idx, sense, rev, start, loop = (ar[k] for k in ("idx", "sense", "revolute", "start", "loop"))
+        delta = sense * (q[:, idx] - self.values[idx])  # (n, K)
         turn = np.where(rev, delta, 0.0)
-        excl = np.cumsum(turn) - turn  # turns before each joint, loops laid end to end
-        phi = excl - excl[start][loop]
+        excl = np.cumsum(turn, axis=1) - turn  # turns before each joint, loops end to end
+        phi = excl - excl[:, start][:, loop]
         c, s = np.cos(phi), np.sin(phi)
-        v = ar["d"] + np.where(rev, 0.0, delta)[:, None] * ar["u"]
-        w = np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=-1)
-        total = np.add.reduceat(w, start, axis=0)
-        res = np.column_stack([total, np.add.reduceat(turn, start)]).reshape(-1)
-        inclusive = np.cumsum(w, axis=0)
-        before = inclusive[start] - w[start]
-        after = total[loop] - (inclusive - before[loop])  # sum of w_n, n > m, in the loop
-        slide = np.stack([c * ar["u"][:, 0] - s * ar["u"][:, 1],
-                          s * ar["u"][:, 0] + c * ar["u"][:, 1]], axis=-1)
-        col = np.where(rev[:, None], _perp(after), slide) * sense[:, None]
-        jac = np.zeros((self.n_rows, len(self.values)))
-        np.add.at(jac, (3 * loop, idx), col[:, 0])
-        np.add.at(jac, (3 * loop + 1, idx), col[:, 1])
-        np.add.at(jac, (3 * loop + 2, idx), np.where(rev, sense, 0.0))
+        slide = np.where(rev, 0.0, delta)
+        vx = ar["d"][:, 0] + slide * ar["u"][:, 0]
+        vy = ar["d"][:, 1] + slide * ar["u"][:, 1]
+        w = np.stack([c * vx - s * vy, s * vx + c * vy], axis=-1)  # (n, K, 2)
+        total = np.add.reduceat(w, start, axis=1)  # (n, L, 2)
+        angle = np.add.reduceat(turn, start, axis=1)  # (n, L)
+        res = np.concatenate([total, angle[..., None]], axis=-1).reshape(len(q), -1)
+        inclusive = np.cumsum(w, axis=1)
+        before = inclusive[:, start] - w[:, start]
+        after = total[:, loop] - (inclusive - before[:, loop])  # sum of w_n, n > m
+        ux, uy = ar["u"][:, 0], ar["u"][:, 1]
+        col_x = np.where(rev, -after[..., 1], c * ux - s * uy) * sense
+        col_y = np.where(rev, after[..., 0], s * ux + c * uy) * sense
+        jac = np.zeros((len(q), self.n_rows, len(self.values)))
+        every = slice(None)
+        np.add.at(jac, (every, 3 * loop, idx), col_x)
+        np.add.at(jac, (every, 3 * loop + 1, idx), col_y)
+        np.add.at(jac, (every, 3 * loop + 2, idx), np.broadcast_to(np.where(rev, sense, 0.0), col_x.shape))
         return res, jac
 
     def residual(self, q: FloatArray) -> FloatArray:
