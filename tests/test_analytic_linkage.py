@@ -41,9 +41,9 @@ CLOSED_FORM_ATOL = 1e-12
 CLOSED_FORM_JAC_RTOL = 1e-12
 
 # J against a five-point central difference of the linkage's own displacement, step
-# FD_STEP of the input range (truncation ~h^4 f^(5) ~ 1e-14, round-off ~1e-16 / h ~ 1e-13),
-# relative to max(1, |J|); the issue asks 1e-8.
-FD_STEP = 1e-3
+# FD_STEP of the input range, at inputs 2 % of the range from any singular one (truncation
+# ~h^4 f^(5), round-off ~1e-16 / h ~ 5e-12), relative to max(1, |J|); the issue asks 1e-8.
+FD_STEP = 2e-5
 FD_RTOL = 1e-8
 
 # Loop residual along a path [m]: Newton stops at 1e-13 of the linkage's size and polishes
@@ -56,10 +56,6 @@ RESIDUAL_ATOL = 1e-12
 SINGULAR_ATOL = 1e-9
 
 N_CHAINS = 2
-
-
-def _five_point(f: Any, x: float, h: float) -> Any:
-    return (f(x - 2 * h) - 8 * f(x - h) + 8 * f(x + h) - f(x + 2 * h)) / (12 * h)
 
 
 def _rel(a: Any, b: Any) -> float:
@@ -222,3 +218,90 @@ def test_constraint_jacobian_is_the_derivative_of_the_residual(name: str, lk: Pl
             axis=1,
         )
         assert np.max(np.abs(lk.equations.jacobian(q) - fd)) <= 1e-8 * max(1.0, lk.size)
+
+
+# --- the four kinds: the general method equals their closed forms ---------------------
+
+KIND_CASES = [
+    *((c, linkage_kinds.cylinder_crank) for c in cylinder_cranks(N_CHAINS)),
+    *((c, linkage_kinds.four_bar) for c in four_bars(N_CHAINS)),
+    *((c, linkage_kinds.slider_crank) for c in slider_cranks(N_CHAINS)),
+    *((c, linkage_kinds.cylinder_four_bar) for c in excavators(3)[:N_CHAINS]),
+]
+
+
+def _kind_id(case: Any) -> str:
+    chain = case[0]
+    return f"{chain.kind}-{[c for c, _ in KIND_CASES if c.kind == chain.kind].index(chain)}"
+
+
+def _stroke(chain: Any, branch: Any) -> np.ndarray:
+    lo, hi = chain.input_range(branch=branch)
+    return np.linspace(lo, hi, 101)[1:-1]
+
+
+@pytest.fixture(scope="module", params=KIND_CASES, ids=_kind_id)
+def kind_case(request: pytest.FixtureRequest) -> tuple[Any, linkage_kinds.Mapped]:
+    chain, build = request.param
+    return chain, build(chain)
+
+
+def test_kinds_as_graphs_equal_their_closed_forms_on_every_branch(kind_case: Any) -> None:
+    chain, mapped = kind_case
+    assert set(mapped.chain.branches()) == {
+        b for b in chain.branches() if b in mapped.chain.branches()
+    } and len(mapped.chain.branches()) >= 2
+    worst_x = worst_j = 0.0
+    for b in mapped.chain.branches():
+        x = _stroke(chain, b)
+        closed, rates = chain.pose(x, branch=b), chain.jacobian(x, branch=b)
+        general = mapped.pose(mapped.chain.pose(x, branch=b))
+        general_rates = mapped.rates(mapped.chain.jacobian(x, branch=b), chain.input_name)
+        for name, value in closed.items():
+            diff = general[name] - value
+            diff = diff if name == chain.input_name else wrap_angle(diff)
+            worst_x = max(worst_x, float(np.max(np.abs(diff))))
+        assert set(general_rates) == set(rates)
+        for name, value in rates.items():
+            worst_j = max(worst_j, _rel(general_rates[name], value))
+    assert worst_x <= CLOSED_FORM_ATOL and worst_j <= CLOSED_FORM_JAC_RTOL, (worst_x, worst_j)
+
+
+def test_kinds_as_graphs_assemble_over_their_closed_forms_strokes(kind_case: Any) -> None:
+    """The traced branch covers the closed form's stroke (a cylinder crank's may go on
+    past s = 0 to negative throws, which the closed form leaves out); their singularities
+    inside the stroke are the closed form's, kind for kind."""
+    chain, mapped = kind_case
+    for b in mapped.chain.branches():
+        lo, hi = chain.input_range(branch=b)
+        glo, ghi = mapped.chain.input_range(branch=b)
+        assert glo <= lo + SINGULAR_ATOL and ghi >= hi - SINGULAR_ATOL
+        ends = (lo - SINGULAR_ATOL, hi + SINGULAR_ATOL)
+        general = [s for s in mapped.chain.singularities(branch=b) if ends[0] <= s.input <= ends[1]]
+        closed = chain.singularities(branch=b)
+        assert [s.kind for s in general] == [s.kind for s in closed], b
+        for g, c in zip(general, closed, strict=True):
+            assert abs(g.input - c.input) <= SINGULAR_ATOL, (b, g, c)
+
+
+def _fd_worst(lc: Any, branch: Any, xs: np.ndarray, h: float) -> float:
+    """Worst relative gap of J and the five-point difference of pose, over xs."""
+    stencil = xs[:, None] + h * np.array([-2.0, -1.0, 1.0, 2.0])
+    pose = lc.pose(stencil, branch=branch)
+    worst = 0.0
+    for name, rate in lc.jacobian(xs, branch=branch).items():
+        p = pose[name]
+        fd = (p[:, 0] - 8 * p[:, 1] + 8 * p[:, 2] - p[:, 3]) / (12 * h)
+        worst = max(worst, _rel(rate, fd))
+    return worst
+
+
+def test_kinds_jacobian_equals_finite_difference_of_own_displacement(kind_case: Any) -> None:
+    chain, mapped = kind_case
+    lc = mapped.chain
+    worst = 0.0
+    for b, xs in configurations(chain, 4, salt=7):
+        if b in lc.branches():
+            lo, hi = lc.input_range(branch=b)
+            worst = max(worst, _fd_worst(lc, b, xs, FD_STEP * (hi - lo)))
+    assert 0.0 < worst <= FD_RTOL, worst
