@@ -47,6 +47,7 @@ class Branch(NamedTuple):
     x: FloatArray  # (n,) inputs
     q: FloatArray  # (n, J) configurations
     full_turn: bool
+    turn: FloatArray  # (J,) change of every coordinate over one full turn (2 pi multiples)
     det_sign: float  # sign of det A inside the branch
     singularities: tuple[Singularity, ...]
 
@@ -147,10 +148,14 @@ class LinkageChain:
         else:
             self._check_closed(q0, ahead.q[-1])
             x, q, found = ahead.t + x0[0], ahead.q, list(ahead.singularities)
+        turn = np.zeros(len(lk.names))
+        if not ahead.folded:
+            hinge = lk.col_scale == 1.0
+            turn[hinge] = TWO_PI * np.round((q[-1] - q[0])[hinge] / TWO_PI)
         sings = [self._as_singularity(s.inputs[0], s.q, s, not ahead.folded) for _, s in found]
         mid = q[len(q) // 2]
         return Branch(
-            x, q, not ahead.folded, float(np.sign(lk.det_a(mid))),
+            x, q, not ahead.folded, turn, float(np.sign(lk.det_a(mid))),
             tuple(sorted(sings, key=lambda s: s.input)),
         )
 
@@ -194,8 +199,10 @@ class LinkageChain:
         lk = self.linkage
         lo, hi = tab.x[0], tab.x[-1]
         flat = x.reshape(-1)
-        if tab.full_turn:
-            flat = lo + np.mod(flat - lo, TWO_PI)
+        turns = np.zeros(flat.shape)
+        if tab.full_turn:  # on the table's turn, then carried on by whole turns
+            turns = np.floor((flat - lo) / TWO_PI)
+            flat = flat - TWO_PI * turns
         slack = RANGE_SLACK * max(1.0, abs(lo), abs(hi))
         outside = (flat < lo - slack) | (flat > hi + slack)
         if np.any(outside):
@@ -215,7 +222,7 @@ class LinkageChain:
         ok &= np.max(np.abs((q - guess) / lk.col_scale), axis=1) <= span + 1e-9
         for n in np.flatnonzero(~ok):  # off the table's cell: find it on the traced arc
             q[n] = self._on_arc(tab, int(k[n]), float(flat[n]))
-        return q
+        return q + turns[:, None] * tab.turn[None, :]
 
     def _on_arc(self, tab: Branch, k: int, xv: float) -> FloatArray:
         """The point of the traced arc between table points k and k + 1 with input xv, by
@@ -244,7 +251,8 @@ class LinkageChain:
 
     def pose(self, x: ArrayLike, *, branch: Any) -> dict[str, FloatArray]:
         """Every joint coordinate at input x, by joint name, each of x's shape; the input
-        as given, the others continued from the branch's seed (hinge angles not wrapped)."""
+        as given, the others continued from the branch's seed (hinge angles not wrapped:
+        when the input turns fully they go on turning with it, continuous in x)."""
         xa = as_float_array(x, self.input_name)
         q = self._configurations(xa, branch)
         out = {n: q[:, i].reshape(xa.shape) for i, n in enumerate(self.linkage.names)}

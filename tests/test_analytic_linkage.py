@@ -96,10 +96,11 @@ def watt_six_bar() -> PlanarLinkage:
     )
 
 
-def stephenson_six_bar() -> PlanarLinkage:
+def stephenson_six_bar(a: tuple[float, float] = (0.2, 0.45)) -> PlanarLinkage:
     """Stephenson III: a four-bar O2-A-B-O4 whose coupler is ternary (A, B, C) and drives
-    the dyad C-D-O6; the ternary ground and coupler share no joint."""
-    p = {"O2": (0, 0), "A": (0.2, 0.45), "B": (1.1, 0.8), "O4": (1.0, 0), "C": (0.7, 1.3),
+    the dyad C-D-O6; the ternary ground and coupler share no joint. With the crank pin A
+    at (0.2, 0.45) the crank turns fully; at (0.5, 0.75) it rocks between two toggles."""
+    p = {"O2": (0, 0), "A": a, "B": (1.1, 0.8), "O4": (1.0, 0), "C": (0.7, 1.3),
          "D": (-0.4, 1.0), "O6": (-0.5, 0.1)}
     links = {"O2": ("ground", "crank"), "A": ("crank", "coupler"), "B": ("coupler", "rocker"),
              "O4": ("ground", "rocker"), "C": ("coupler", "link5"), "D": ("link5", "link6"),
@@ -109,7 +110,11 @@ def stephenson_six_bar() -> PlanarLinkage:
     )
 
 
-SIX_BARS = {"watt": watt_six_bar, "stephenson": stephenson_six_bar}
+SIX_BARS = {
+    "watt": watt_six_bar,
+    "stephenson": stephenson_six_bar,
+    "stephenson-rocking": lambda: stephenson_six_bar((0.5, 0.75)),
+}
 
 
 # --- the graph -------------------------------------------------------------------------
@@ -305,3 +310,158 @@ def test_kinds_jacobian_equals_finite_difference_of_own_displacement(kind_case: 
             lo, hi = lc.input_range(branch=b)
             worst = max(worst, _fd_worst(lc, b, xs, FD_STEP * (hi - lo)))
     assert 0.0 < worst <= FD_RTOL, worst
+
+
+# --- four-bar singularities where the closed form puts them ----------------------------
+
+FOUR_BAR_CLASSES = {
+    "crank-rocker": FourBar(1.0, 0.3, 0.9, 0.7),
+    "triple-rocker": FourBar(1.0, 0.8, 0.9, 0.75),
+    "double-rocker": FourBar(1.0, 0.7, 0.35, 0.8),
+    "rocker-crank": FourBar(1.0, 0.8, 0.9, 0.3),
+    "drag-link": FourBar(0.5, 1.0, 0.9, 0.7),
+}
+
+
+INVERSE = SingularityKind.INVERSE_ZERO
+
+
+def _toggle_rocker_angle(fb: FourBar, theta2: float) -> float:
+    """theta4 at a crank toggle, from the geometry alone: coupler and rocker on the line
+    A-O4, B at l4 from O4 (towards A, except when folded with the coupler the longer).
+    At a toggle theta4 is a square-root function of theta2, so this is compared rather
+    than the closed form's theta4 there, which was measured 1.0e-8 rad off it at the
+    double-rocker's upper limit angle (its factored k not exactly 0 one ulp from the end)."""
+    d = fb.l2 * np.array([np.cos(theta2), np.sin(theta2)]) - np.array([fb.l1, 0.0])
+    folded = abs(np.hypot(*d) - abs(fb.l3 - fb.l4)) < abs(np.hypot(*d) - fb.l3 - fb.l4)
+    sign = -1.0 if folded and fb.l3 > fb.l4 else 1.0
+    return float(np.arctan2(sign * d[1], sign * d[0]))
+
+
+@pytest.mark.parametrize("fb", FOUR_BAR_CLASSES.values(), ids=FOUR_BAR_CLASSES.keys())
+def test_four_bar_singularities_located_where_the_closed_form_says(fb: FourBar) -> None:
+    assert fb.grashof().value in FOUR_BAR_CLASSES and FOUR_BAR_CLASSES[fb.grashof().value] == fb
+    mapped = linkage_kinds.four_bar(fb)
+    for b in (1, -1):
+        general, closed = mapped.chain.singularities(branch=b), fb.singularities(branch=b)
+        assert [s.kind for s in general] == [s.kind for s in closed]
+        for g, c in zip(general, closed, strict=True):
+            assert abs(g.input - c.input) <= SINGULAR_ATOL
+            expected = _toggle_rocker_angle(fb, g.input) if g.kind is INVERSE else c.output
+            assert abs(wrap_angle(g.output - expected)) <= SINGULAR_ATOL
+        np.testing.assert_allclose(
+            mapped.chain.input_range(branch=b), fb.input_range(), rtol=0, atol=SINGULAR_ATOL
+        )
+
+
+# --- a five-bar: mobility two, a two-column J --------------------------------------------
+
+
+def _five_bar_path(lk: PlanarLinkage, n: int = 25) -> np.ndarray:
+    x0 = lk.q0[lk.input_index]
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return x0 + 0.3 * np.hstack([np.sin(3 * t), np.sin(2 * t) - t])
+
+
+def test_five_bar_followed_along_a_path_keeps_its_loops_closed() -> None:
+    lk = five_bar()
+    path = _five_bar_path(lk)
+    q = lk.follow(path)
+    np.testing.assert_array_equal(q[:, lk.input_index], path)
+    assert np.max(np.abs(lk.residual(q[None, -1]))) <= RESIDUAL_ATOL
+    assert max(np.max(np.abs(lk.residual(qq))) for qq in q) <= RESIDUAL_ATOL
+    back = lk.follow(path[::-1], seed=q[-1])  # and back: the same assembly mode
+    np.testing.assert_allclose(back[-1], q[0], rtol=0, atol=1e-12)
+
+
+def test_five_bar_two_column_jacobian_equals_finite_differences() -> None:
+    lk = five_bar()
+    worst = 0.0
+    for q in lk.follow(_five_bar_path(lk, 6)):
+        jac = lk.jacobian(q)
+        assert jac.shape == (5, 2)
+        h = FD_STEP
+        for col in range(2):
+            e = np.eye(2)[col] * h
+            x = q[lk.input_index]
+            pts = [lk.solve(x + k * e, seed=q) for k in (-2, -1, 1, 2)]
+            fd = (pts[0] - 8 * pts[1] + 8 * pts[2] - pts[3]) / (12 * h)
+            worst = max(worst, _rel(jac[:, col], fd))
+    assert 0.0 < worst <= FD_RTOL, worst
+
+
+def test_five_bar_output_singularity_where_the_distal_links_align() -> None:
+    """Spreading the cranks apart stretches the two distal links into one line: the path
+    stops there, at an output singularity, and the located pose has them collinear."""
+    lk = five_bar()
+    x0 = lk.q0[lk.input_index]
+    path = [x0, x0 + np.array([0.9, -0.9])]
+    found = singularities_along(lk, path, outputs=("A1", "A2"))
+    assert found and found[-1].kind is SingularityKind.INVERSE_ZERO
+    pts = lk.points(found[-1].q)
+    d1, d2 = pts["C"] - pts["A1"], pts["A2"] - pts["C"]
+    cross = (d1[0] * d2[1] - d1[1] * d2[0]) / (np.hypot(*d1) * np.hypot(*d2))
+    assert abs(cross) <= SINGULAR_ATOL
+    with pytest.raises(SingularityError, match="cannot be followed past"):
+        lk.follow(path)
+
+
+def test_five_bar_input_singularity_where_the_outputs_jacobian_loses_rank() -> None:
+    lk = five_bar()
+    x0 = lk.q0[lk.input_index]
+    path = [x0, x0 + np.array([0.9, -0.9])]
+    found = [s for s in singularities_along(lk, path, outputs=("A1", "A2"))
+             if s.kind is SingularityKind.JACOBIAN_ZERO]
+    for s in found:  # det of the outputs' rows of J vanishes there (on either side: sign)
+        jac = lk.jacobian(s.q)[[lk.graph.index("A1"), lk.graph.index("A2")]]
+        assert abs(np.linalg.det(jac)) <= SINGULAR_ATOL * max(1.0, np.abs(jac).max() ** 2)
+
+
+# --- Watt and Stephenson six-bars: mobility one -------------------------------------------
+
+
+@pytest.fixture(scope="module", params=list(SIX_BARS), ids=list(SIX_BARS))
+def six_bar(request: pytest.FixtureRequest) -> LinkageChain:
+    return LinkageChain(SIX_BARS[request.param](), "O6", "O6")
+
+
+def test_six_bar_jacobian_equals_finite_difference_and_loops_stay_closed(
+    six_bar: LinkageChain,
+) -> None:
+    lo, hi = six_bar.input_range(branch=1)
+    sing = [s.input for s in six_bar.singularities(branch=1)]
+    xs = np.linspace(lo, hi, 41)[1:-1]
+    xs = xs[np.all(np.abs(xs[:, None] - np.array([*sing, np.inf])) > 0.02 * (hi - lo), axis=1)]
+    assert _fd_worst(six_bar, 1, xs, FD_STEP * (hi - lo)) <= FD_RTOL
+    q = six_bar._configurations(np.linspace(lo, hi, 201), 1)
+    assert np.max(np.abs(six_bar.linkage.equations.evaluate(q)[0])) <= RESIDUAL_ATOL
+
+
+def test_six_bar_singularities_are_what_they_are_classified_as(six_bar: LinkageChain) -> None:
+    """Every located singularity checked independently: at an output singularity A is
+    singular (its smallest singular value ~0, the input at an end of the range); at an
+    input singularity the output is extremal (d output/d input changes sign across it)."""
+    lk = six_bar.linkage
+    lo, hi = six_bar.input_range(branch=1)
+    found = six_bar.singularities(branch=1)
+    ends = [s.input for s in found if s.kind is INVERSE]
+    assert found and (ends == [lo, hi] if hi - lo < 2 * np.pi else not ends)
+    for s in found:
+        q = six_bar._configurations(np.array([s.input]), 1)[0]
+        a = lk._scaled(q)[:, lk.dependent]
+        smallest = np.linalg.svd(a, compute_uv=False)[-1]
+        if s.kind is SingularityKind.INVERSE_ZERO:
+            assert s.input in (lo, hi) and smallest <= 1e-6  # ~sqrt of the input's error
+        else:
+            h = 1e-4 * (hi - lo)
+            rate = six_bar.jacobian(np.array([s.input - h, s.input + h]), branch=1)["O6"]
+            assert rate[0] * rate[1] < 0 and smallest > 1e-3
+
+
+def test_six_bar_pose_outside_its_range_is_refused(six_bar: LinkageChain) -> None:
+    lo, hi = six_bar.input_range(branch=1)
+    if hi - lo < 2 * np.pi:
+        with pytest.raises(AssemblyError, match="outside the range"):
+            six_bar.pose(hi + 0.1, branch=1)
+    with pytest.raises(ParameterError, match="branch 7 unknown"):
+        six_bar.pose(lo, branch=7)
