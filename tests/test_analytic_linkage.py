@@ -406,15 +406,33 @@ def test_five_bar_output_singularity_where_the_distal_links_align() -> None:
         lk.follow(path)
 
 
+def _fd_outputs_jacobian(lk: PlanarLinkage, q: np.ndarray, outputs: list[int]) -> np.ndarray:
+    """d(outputs)/d(inputs) by central differences of `solve` (independent of J)."""
+    x, h = q[lk.input_index], 1e-6
+    cols = []
+    for e in np.eye(lk.mobility) * h:
+        plus, minus = lk.solve(x + e, seed=q), lk.solve(x - e, seed=q)
+        cols.append((plus - minus)[outputs] / (2 * h))
+    return np.column_stack(cols)
+
+
 def test_five_bar_input_singularity_where_the_outputs_jacobian_loses_rank() -> None:
+    """Along a path that turns the cranks towards each other, the Jacobian of the elbow
+    hinges A1, A2 loses rank once: the finite-difference Jacobian's determinant changes
+    sign across the located inputs."""
     lk = five_bar()
     x0 = lk.q0[lk.input_index]
-    path = [x0, x0 + np.array([0.9, -0.9])]
-    found = [s for s in singularities_along(lk, path, outputs=("A1", "A2"))
-             if s.kind is SingularityKind.JACOBIAN_ZERO]
-    for s in found:  # det of the outputs' rows of J vanishes there (on either side: sign)
-        jac = lk.jacobian(s.q)[[lk.graph.index("A1"), lk.graph.index("A2")]]
-        assert abs(np.linalg.det(jac)) <= SINGULAR_ATOL * max(1.0, np.abs(jac).max() ** 2)
+    path = np.array([x0, x0 + np.array([-1.5, 1.5])])
+    found = singularities_along(lk, path, outputs=("A1", "A2"))
+    assert [s.kind for s in found] == [SingularityKind.JACOBIAN_ZERO]
+    outputs = [lk.graph.index("A1"), lk.graph.index("A2")]
+    step = 1e-3 * (path[1] - path[0])
+    dets = [
+        np.linalg.det(_fd_outputs_jacobian(lk, lk.solve(found[0].inputs + k * step,
+                                                         seed=found[0].q), outputs))
+        for k in (-1, 1)
+    ]
+    assert dets[0] * dets[1] < 0
 
 
 # --- Watt and Stephenson six-bars: mobility one -------------------------------------------
@@ -465,3 +483,56 @@ def test_six_bar_pose_outside_its_range_is_refused(six_bar: LinkageChain) -> Non
             six_bar.pose(hi + 0.1, branch=1)
     with pytest.raises(ParameterError, match="branch 7 unknown"):
         six_bar.pose(lo, branch=7)
+
+
+# --- the lecture's 3R1P chain, checked independently -----------------------------------
+
+
+def test_lecture_cylinder_crank_jacobian_and_its_slips() -> None:
+    """Lecture 26's J = s / (l1 l2 sin theta2) equals the loop equations' J; the
+    transcript's differentiation step (-theta2_dot s sin theta2 = -2 s s_dot / (2 l1 l2))
+    would give J = 1 / (l1 l2 sin theta2), and its IC slide's theta2_dot = (s / (s cos phi -
+    e sin phi)) l2 s_dot a J l2^2 too large: both are slips (l2 != 1 makes them differ)."""
+    cc = CylinderCrank(0.5, 0.3, 0.05)
+    mapped = linkage_kinds.cylinder_crank(cc)
+    lo, hi = cc.input_range()
+    s = np.linspace(lo, hi, 41)[1:-1]
+    for b in (1, -1):
+        pose = mapped.pose(mapped.chain.pose(s, branch=b))
+        j = mapped.rates(mapped.chain.jacobian(s, branch=b), "s")["theta2"]
+        t2, t4 = pose["theta2"], pose["theta4"]
+        lecture = s / (cc.l1 * cc.l2 * np.sin(t2))
+        assert _rel(j, lecture) <= CLOSED_FORM_JAC_RTOL
+        phi = t2 - t4
+        ic = s / (s * np.cos(phi) - cc.e * np.sin(phi)) / cc.l2  # the comparison slide's
+        assert _rel(j, ic) <= 1e-10
+        slip_step = 1.0 / (cc.l1 * cc.l2 * np.sin(t2))
+        slip_ic = s / (s * np.cos(phi) - cc.e * np.sin(phi)) * cc.l2
+        assert _rel(j, slip_step) > 0.1 and _rel(j, slip_ic) > 0.1
+
+
+def test_lecture_cylinder_crank_singularities() -> None:
+    """J = 0 at s = 0 (reachable when |e| >= |l1 - l2|) and J^-1 = 0 at theta2 = 0, pi."""
+    cc = CylinderCrank(0.5, 0.3, 0.25)
+    mapped = linkage_kinds.cylinder_crank(cc)
+    found = mapped.chain.singularities(branch=1)
+    zero = [s for s in found if s.kind is SingularityKind.JACOBIAN_ZERO]
+    assert len(zero) == 1 and abs(zero[0].input) <= SINGULAR_ATOL
+    dead = [s for s in found if s.kind is INVERSE]
+    assert all(abs(abs(wrap_angle(s.output)) - np.pi) <= 1e-7 for s in dead)  # theta2 = pi
+    assert max(s.input for s in dead) == pytest.approx(cc.input_range()[1], abs=SINGULAR_ATOL)
+
+
+# --- refusals ------------------------------------------------------------------------------
+
+
+def test_continuation_and_newton_refuse_what_they_cannot_do() -> None:
+    lk = linkage_kinds.four_bar(FOUR_BAR_CLASSES["triple-rocker"]).chain.linkage
+    lo, hi = FOUR_BAR_CLASSES["triple-rocker"].input_range()
+    with pytest.raises(SingularityError, match="cannot be followed past .* an output singularity"):
+        lk.follow([0.0, hi + 0.2])
+    with pytest.raises(AssemblyError, match="the loops do not close"):
+        lk.solve([hi + 0.2])
+    chain = linkage_kinds.four_bar(FOUR_BAR_CLASSES["triple-rocker"]).chain
+    with pytest.raises(AssemblyError, match="outside the range"):
+        chain.pose(hi + 0.01, branch=-1)
