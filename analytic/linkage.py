@@ -119,9 +119,7 @@ class PlanarLinkage:
     @cached_property
     def col_scale(self) -> FloatArray:
         """Per joint: 1 for a hinge [rad], the linkage's size for a slide [m]."""
-        return np.array(
-            [self.size if isinstance(j, Prismatic) else 1.0 for j in self.graph.joints]
-        )
+        return np.array([self.size if isinstance(j, Prismatic) else 1.0 for j in self.graph.joints])
 
     def _row_scale(self, rows: np.ndarray) -> FloatArray:
         return np.where(rows % 3 == 2, 1.0, self.size)
@@ -134,7 +132,7 @@ class PlanarLinkage:
     def _scaled(self, q: FloatArray) -> FloatArray:
         """The selected rows of C, scaled to O(1): position rows / size, slides * size."""
         c = self.equations.jacobian(q)[self.rows]
-        return c * self.col_scale[None, :] / self.row_scale[:, None]
+        return np.asarray(c * self.col_scale[None, :] / self.row_scale[:, None], dtype=np.float64)
 
     def _independent_rows(self) -> np.ndarray:
         c = self.equations.jacobian(self.q0)
@@ -142,7 +140,7 @@ class PlanarLinkage:
         c = c * self.col_scale[None, :] / self._row_scale(all_rows)[:, None]
         keep: list[int] = []
         for i in all_rows:
-            trial = c[[*keep, i]]
+            trial = c[np.array([*keep, i], dtype=int)]
             s = np.linalg.svd(trial, compute_uv=False)
             if s[-1] > RANK_TOL * max(1.0, s[0]):
                 keep.append(int(i))
@@ -230,8 +228,10 @@ class PlanarLinkage:
             done[idx[~np.all(np.isfinite(upd), axis=1)]] = True
         res = self.equations.evaluate(q)[0][:, self.rows]
         finite = np.all(np.isfinite(q), axis=1)
-        ok = finite & (np.max(np.abs(np.where(finite[:, None], res, np.inf) / self.row_scale),
-                              axis=1) <= NEWTON_TOL)
+        ok = finite & (
+            np.max(np.abs(np.where(finite[:, None], res, np.inf) / self.row_scale), axis=1)
+            <= NEWTON_TOL
+        )
         return q, ok
 
     def jacobian_batch(self, q: FloatArray) -> FloatArray:
@@ -293,8 +293,7 @@ class PlanarLinkage:
         output singularity (det A = 0: an end of the assembly range), AssemblyError where
         Newton fails."""
         pts = np.asarray(path, dtype=np.float64).reshape(-1, self.mobility)
-        q = self.q0 if seed is None else self.solve(np.asarray(seed)[self.input_index],
-                                                      seed=seed)
+        q = self.q0 if seed is None else self.solve(np.asarray(seed)[self.input_index], seed=seed)
         out = np.empty((len(pts), len(self.names)))
         for k, target in enumerate(pts):
             q = self._advance(q, target)
@@ -321,9 +320,10 @@ class PlanarLinkage:
             try:
                 new = self.solve(pred[self.input_index], seed=pred, iterations=8)
                 moved = float(np.max(np.abs((new - pred) / self.col_scale)))
-                good = moved <= CORRECTOR_SHARE * max(step * size, 1e-8) and np.sign(
-                    self.det_a(new)
-                ) == sign
+                good = (
+                    moved <= CORRECTOR_SHARE * max(step * size, 1e-8)
+                    and np.sign(self.det_a(new)) == sign
+                )
             except (AssemblyError, SingularityError):
                 good = False
             if not good:

@@ -155,7 +155,11 @@ class LinkageChain:
         sings = [self._as_singularity(s.inputs[0], s.q, s, not ahead.folded) for _, s in found]
         mid = q[len(q) // 2]
         return Branch(
-            x, q, not ahead.folded, turn, float(np.sign(lk.det_a(mid))),
+            x,
+            q,
+            not ahead.folded,
+            turn,
+            float(np.sign(lk.det_a(mid))),
             tuple(sorted(sings, key=lambda s: s.input)),
         )
 
@@ -172,8 +176,9 @@ class LinkageChain:
 
     def _as_singularity(self, x: float, q: FloatArray, s: Any, turn: bool) -> Singularity:
         x = wrap(x) if turn else float(x)
-        return Singularity(s.kind, x, float(q[self.linkage.graph.index(self.output)]),
-                           s.description)
+        return Singularity(
+            s.kind, x, float(q[self.linkage.graph.index(self.output)]), s.description
+        )
 
     def input_range(self, *, branch: Any = None) -> tuple[float, float]:
         """Closed interval of the input over which the branch assembles ([-pi, pi] when
@@ -228,8 +233,7 @@ class LinkageChain:
         """The point of the traced arc between table points k and k + 1 with input xv, by
         bisection along the arc (well conditioned next to an end of the range)."""
         lk = self.linkage
-        curve = Curve(lk, np.array([tab.x[k]]), np.ones(1),
-                      np.array([lk.graph.index(self.output)]))
+        curve = Curve(lk, np.array([tab.x[k]]), np.ones(1), np.array([lk.graph.index(self.output)]))
         z0, z1 = curve.z(tab.q[k]), curve.z(tab.q[k + 1])
         chord = z1 - z0
         length = float(np.linalg.norm(chord))
@@ -247,7 +251,7 @@ class LinkageChain:
                 hi = mid
             if hi - lo <= 1e-16 * max(1.0, length):
                 break
-        return best
+        return np.asarray(best, dtype=np.float64)
 
     def pose(self, x: ArrayLike, *, branch: Any) -> dict[str, FloatArray]:
         """Every joint coordinate at input x, by joint name, each of x's shape; the input
@@ -277,8 +281,7 @@ class LinkageChain:
         q = self._configurations(xa, branch)
         pts = [self.linkage.points(qq) for qq in q]
         return {
-            n: np.array([p[n] for p in pts]).reshape((*xa.shape, 2))
-            for n in self.linkage.names
+            n: np.array([p[n] for p in pts]).reshape((*xa.shape, 2)) for n in self.linkage.names
         }
 
     def singularities(self, *, branch: Any) -> tuple[Singularity, ...]:

@@ -71,9 +71,7 @@ def _check_joint(name: str, links: tuple[str, str], at: tuple[float, float]) -> 
     if not (isinstance(name, str) and name):
         raise ParameterError(f"a joint needs a non-empty name, got {name!r}")
     if len(links) != 2 or links[0] == links[1]:
-        raise ParameterError(
-            f"joint {name!r} must join two different links, got links={links!r}"
-        )
+        raise ParameterError(f"joint {name!r} must join two different links, got links={links!r}")
     p = np.asarray(at, dtype=np.float64)
     if p.shape != (2,) or not np.all(np.isfinite(p)):
         raise ParameterError(f"joint {name!r}: 'at' must be a finite point (x, y) [m], got {at!r}")
@@ -140,9 +138,7 @@ class LinkageGraph:
         for i, j in enumerate(self.joints):
             if j.name == name:
                 return i
-        raise ParameterError(
-            f"joint {name!r} not found; joints: {', '.join(self.joint_names())}"
-        )
+        raise ParameterError(f"joint {name!r} not found; joints: {', '.join(self.joint_names())}")
 
     @cached_property
     def tree(self) -> dict[str, TreeEdge]:

@@ -15,8 +15,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from analytic.chain import FloatArray
-from analytic.errors import ParameterError
 from analytic.cylinder_crank import CylinderCrank
+from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
 from analytic.linkage import PlanarLinkage
 from analytic.linkage_chain import LinkageChain
@@ -36,10 +36,13 @@ class Mapped(NamedTuple):
 
     def pose(self, values: dict[str, FloatArray]) -> dict[str, FloatArray]:
         """The closed form's coordinates from the linkage's joint coordinates."""
-        return {
-            name: sum((c * values[j] for j, c in coef.items()), start=np.float64(const))
-            for name, (coef, const) in self.coordinates.items()
-        }
+        out = {}
+        for name, (coef, const) in self.coordinates.items():
+            total = np.asarray(const, dtype=np.float64)
+            for j, c in coef.items():
+                total = total + c * values[j]
+            out[name] = total
+        return out
 
     def rates(self, jac: dict[str, FloatArray], input_name: str) -> dict[str, FloatArray]:
         """d(closed-form coordinate)/d(input) from the linkage's joint rates."""
@@ -47,9 +50,10 @@ class Mapped(NamedTuple):
         for name, (coef, _) in self.coordinates.items():
             if name == input_name:
                 continue
-            out[name] = sum(
-                (c * (jac[j] if j in jac else 1.0) for j, c in coef.items()), start=0.0
-            )
+            total = np.zeros(())
+            for j, c in coef.items():
+                total = total + c * jac.get(j, np.ones(()))  # the input's own rate: 1
+            out[name] = np.asarray(total, dtype=np.float64)
         return out
 
 
@@ -106,7 +110,7 @@ def four_bar(chain: FourBar) -> Mapped:
     return _build(chain, joints, input_joint="O2", output="O4", pivot="O4", coordinates=coords)
 
 
-def _cylinder_joints(p: dict[str, float], pts: dict[str, FloatArray], prefix: str = "") -> list[Joint]:
+def _cylinder_joints(p: dict[str, float], pts: dict[str, FloatArray]) -> list[Joint]:
     t2, t4, s = p["theta2"], p["theta4"], p["s"]
     psi = t4 + np.pi / 2
     return [
@@ -128,7 +132,11 @@ CYLINDER_COORDINATES: CoordinateMap = {
 def cylinder_crank(chain: CylinderCrank) -> Mapped:
     """Ground, crank, cylinder, piston; hinges R (output), P, Q and the slide s (input)."""
     return _build(
-        chain, _cylinder_joints, input_joint="s", output="R", pivot="R",
+        chain,
+        _cylinder_joints,
+        input_joint="s",
+        output="R",
+        pivot="R",
         coordinates=CYLINDER_COORDINATES,
     )
 

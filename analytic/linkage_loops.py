@@ -46,20 +46,29 @@ class LoopEquations:
 
     def __post_init__(self) -> None:
         joints = self.graph.joints
-        idx, sense, loop_id, d, u = [], [], [], [], []
+        idx: list[int] = []
+        sense: list[int] = []
+        loop_id: list[int] = []
+        d: list[FloatArray] = []
+        u: list[tuple[float, float]] = []
         for n, loop in enumerate(self.graph.loops):
             p = np.array([joints[i].at for i in loop.joints], dtype=np.float64)
             d.append(p - np.roll(p, 1, axis=0))  # d_m = p_m - p_{m-1}
             idx += loop.joints
             sense += loop.sense
             loop_id += [n] * len(loop.joints)
-            u += [j.direction if isinstance(j, Prismatic) else (0.0, 0.0)
-                  for j in (joints[i] for i in loop.joints)]
+            u += [
+                j.direction if isinstance(j, Prismatic) else (0.0, 0.0)
+                for j in (joints[i] for i in loop.joints)
+            ]
         ids = np.array(loop_id)
         arr = {
-            "idx": np.array(idx), "sense": np.array(sense, dtype=np.float64), "loop": ids,
+            "idx": np.array(idx),
+            "sense": np.array(sense, dtype=np.float64),
+            "loop": ids,
             "revolute": np.array([not isinstance(joints[i], Prismatic) for i in idx]),
-            "d": np.concatenate(d), "u": np.array(u, dtype=np.float64),
+            "d": np.concatenate(d),
+            "u": np.array(u, dtype=np.float64),
             "start": np.searchsorted(ids, np.arange(len(self.graph.loops))),
         }
         object.__setattr__(self, "_arr", arr)
@@ -82,7 +91,9 @@ class LoopEquations:
     def _evaluate(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """`evaluate` for q of shape (n, J)."""
         ar = self._arr
-        idx, sense, rev, start, loop = (ar[k] for k in ("idx", "sense", "revolute", "start", "loop"))
+        idx, sense, rev, start, loop = (
+            ar[k] for k in ("idx", "sense", "revolute", "start", "loop")
+        )
         delta = sense * (q[:, idx] - self.values[idx])  # (n, K)
         turn = np.where(rev, delta, 0.0)
         excl = np.cumsum(turn, axis=1) - turn  # turns before each joint, loops end to end
@@ -102,10 +113,9 @@ class LoopEquations:
         col_x = np.where(rev, -after[..., 1], c * ux - s * uy) * sense
         col_y = np.where(rev, after[..., 0], s * ux + c * uy) * sense
         jac = np.zeros((len(q), self.n_rows, len(self.values)))
-        every = slice(None)
-        np.add.at(jac, (every, 3 * loop, idx), col_x)
-        np.add.at(jac, (every, 3 * loop + 1, idx), col_y)
-        np.add.at(jac, (every, 3 * loop + 2, idx), np.broadcast_to(np.where(rev, sense, 0.0), col_x.shape))
+        angle_col = np.broadcast_to(np.where(rev, sense, 0.0), col_x.shape)
+        for row, col in ((0, col_x), (1, col_y), (2, angle_col)):
+            np.add.at(jac.transpose(1, 2, 0), (3 * loop + row, idx), col.T)
         return res, jac
 
     def residual(self, q: FloatArray) -> FloatArray:

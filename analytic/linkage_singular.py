@@ -20,6 +20,7 @@ All quantities are scaled (slides by the linkage's size) so that the measures ar
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -178,9 +179,7 @@ class Trace(NamedTuple):
 MAX_TRACE_STEPS = 200_000
 
 
-def trace(
-    curve: Curve, q_start: FloatArray, *, t_end: float | None, forward: bool = True
-) -> Trace:
+def trace(curve: Curve, q_start: FloatArray, *, t_end: float | None, forward: bool = True) -> Trace:
     """Arc-length continuation of `curve` from q_start, t increasing (forward) or
     decreasing, until t reaches t_end (the last point put exactly there) or the input
     turns back at an output singularity (the last point is the fold). Every sign change of
@@ -292,7 +291,7 @@ def singularities_along(
     out_idx = np.array([linkage.graph.index(n) for n in outputs], dtype=int)
     q = linkage.follow(pts[:1], seed=seed)[0]
     found: list[LinkageSingularity] = []
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         curve = Curve(linkage, a, b - a, out_idx)
         tr = trace(curve, q, t_end=1.0)
         found += [s for _, s in tr.singularities]

@@ -86,28 +86,50 @@ def five_bar() -> PlanarLinkage:
 def watt_six_bar() -> PlanarLinkage:
     """Watt I: a four-bar O2-A-B-O4 whose rocker is ternary (O4, B, C) and drives the dyad
     C-D-O6; the ternary ground and rocker are adjacent (they share O4)."""
-    p = {"O2": (0, 0), "A": (0.2, 0.45), "B": (1.1, 0.8), "O4": (1.0, 0), "C": (1.5, 0.55),
-         "D": (2.3, 1.0), "O6": (2.1, 0.1)}
-    links = {"O2": ("ground", "crank"), "A": ("crank", "coupler"), "B": ("coupler", "rocker"),
-             "O4": ("ground", "rocker"), "C": ("rocker", "link5"), "D": ("link5", "link6"),
-             "O6": ("ground", "link6")}
-    return PlanarLinkage(
-        LinkageGraph(tuple(Revolute(n, links[n], p[n]) for n in links)), ("O2",)
-    )
+    p = {
+        "O2": (0, 0),
+        "A": (0.2, 0.45),
+        "B": (1.1, 0.8),
+        "O4": (1.0, 0),
+        "C": (1.5, 0.55),
+        "D": (2.3, 1.0),
+        "O6": (2.1, 0.1),
+    }
+    links = {
+        "O2": ("ground", "crank"),
+        "A": ("crank", "coupler"),
+        "B": ("coupler", "rocker"),
+        "O4": ("ground", "rocker"),
+        "C": ("rocker", "link5"),
+        "D": ("link5", "link6"),
+        "O6": ("ground", "link6"),
+    }
+    return PlanarLinkage(LinkageGraph(tuple(Revolute(n, links[n], p[n]) for n in links)), ("O2",))
 
 
 def stephenson_six_bar(a: tuple[float, float] = (0.2, 0.45)) -> PlanarLinkage:
     """Stephenson III: a four-bar O2-A-B-O4 whose coupler is ternary (A, B, C) and drives
     the dyad C-D-O6; the ternary ground and coupler share no joint. With the crank pin A
     at (0.2, 0.45) the crank turns fully; at (0.5, 0.75) it rocks between two toggles."""
-    p = {"O2": (0, 0), "A": a, "B": (1.1, 0.8), "O4": (1.0, 0), "C": (0.7, 1.3),
-         "D": (-0.4, 1.0), "O6": (-0.5, 0.1)}
-    links = {"O2": ("ground", "crank"), "A": ("crank", "coupler"), "B": ("coupler", "rocker"),
-             "O4": ("ground", "rocker"), "C": ("coupler", "link5"), "D": ("link5", "link6"),
-             "O6": ("ground", "link6")}
-    return PlanarLinkage(
-        LinkageGraph(tuple(Revolute(n, links[n], p[n]) for n in links)), ("O2",)
-    )
+    p = {
+        "O2": (0, 0),
+        "A": a,
+        "B": (1.1, 0.8),
+        "O4": (1.0, 0),
+        "C": (0.7, 1.3),
+        "D": (-0.4, 1.0),
+        "O6": (-0.5, 0.1),
+    }
+    links = {
+        "O2": ("ground", "crank"),
+        "A": ("crank", "coupler"),
+        "B": ("coupler", "rocker"),
+        "O4": ("ground", "rocker"),
+        "C": ("coupler", "link5"),
+        "D": ("link5", "link6"),
+        "O6": ("ground", "link6"),
+    }
+    return PlanarLinkage(LinkageGraph(tuple(Revolute(n, links[n], p[n]) for n in links)), ("O2",))
 
 
 SIX_BARS = {
@@ -189,8 +211,17 @@ def _fourbar_joints() -> list[Any]:
         (lambda: LinkageChain(five_bar(), "C", "C"), "mobility 2"),
     ],
     ids=[
-        "duplicate", "self-joint", "nan", "zero-direction", "no-ground", "open", "detached",
-        "no-input", "unknown-input", "too-few-inputs", "chain-of-mobility-two",
+        "duplicate",
+        "self-joint",
+        "nan",
+        "zero-direction",
+        "no-ground",
+        "open",
+        "detached",
+        "no-input",
+        "unknown-input",
+        "too-few-inputs",
+        "chain-of-mobility-two",
     ],
 )
 def test_bad_linkages_are_refused_with_a_clear_message(make: Any, match: str) -> None:
@@ -210,8 +241,12 @@ def _all_linkages() -> list[tuple[str, PlanarLinkage]]:
     return [*kinds, ("five-bar", five_bar()), *((k, f()) for k, f in SIX_BARS.items())]
 
 
-@pytest.mark.parametrize(("name", "lk"), _all_linkages(), ids=lambda v: v if isinstance(v, str) else "")
-def test_constraint_jacobian_is_the_derivative_of_the_residual(name: str, lk: PlanarLinkage) -> None:
+@pytest.mark.parametrize(
+    ("name", "lk"), _all_linkages(), ids=lambda v: v if isinstance(v, str) else ""
+)
+def test_constraint_jacobian_is_the_derivative_of_the_residual(
+    name: str, lk: PlanarLinkage
+) -> None:
     """C = dF/dq against a central difference of the loop residual, at random joint
     coordinates (not on the loops: the identity holds everywhere)."""
     g = rng(31)
@@ -253,9 +288,11 @@ def kind_case(request: pytest.FixtureRequest) -> tuple[Any, linkage_kinds.Mapped
 
 def test_kinds_as_graphs_equal_their_closed_forms_on_every_branch(kind_case: Any) -> None:
     chain, mapped = kind_case
-    assert set(mapped.chain.branches()) == {
-        b for b in chain.branches() if b in mapped.chain.branches()
-    } and len(mapped.chain.branches()) >= 2
+    assert (
+        set(mapped.chain.branches())
+        == {b for b in chain.branches() if b in mapped.chain.branches()}
+        and len(mapped.chain.branches()) >= 2
+    )
     worst_x = worst_j = 0.0
     for b in mapped.chain.branches():
         x = _stroke(chain, b)
@@ -428,8 +465,9 @@ def test_five_bar_input_singularity_where_the_outputs_jacobian_loses_rank() -> N
     outputs = [lk.graph.index("A1"), lk.graph.index("A2")]
     step = 1e-3 * (path[1] - path[0])
     dets = [
-        np.linalg.det(_fd_outputs_jacobian(lk, lk.solve(found[0].inputs + k * step,
-                                                         seed=found[0].q), outputs))
+        np.linalg.det(
+            _fd_outputs_jacobian(lk, lk.solve(found[0].inputs + k * step, seed=found[0].q), outputs)
+        )
         for k in (-1, 1)
     ]
     assert dets[0] * dets[1] < 0
@@ -528,8 +566,8 @@ def test_lecture_cylinder_crank_singularities() -> None:
 
 def test_continuation_and_newton_refuse_what_they_cannot_do() -> None:
     lk = linkage_kinds.four_bar(FOUR_BAR_CLASSES["triple-rocker"]).chain.linkage
-    lo, hi = FOUR_BAR_CLASSES["triple-rocker"].input_range()
-    with pytest.raises(SingularityError, match="cannot be followed past .* an output singularity"):
+    _, hi = FOUR_BAR_CLASSES["triple-rocker"].input_range()
+    with pytest.raises(SingularityError, match=r"cannot be followed past .* an output singularity"):
         lk.follow([0.0, hi + 0.2])
     with pytest.raises(AssemblyError, match="the loops do not close"):
         lk.solve([hi + 0.2])
