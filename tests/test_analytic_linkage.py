@@ -42,16 +42,19 @@ CLOSED_FORM_JAC_RTOL = 1e-12
 
 # J against a five-point central difference of the linkage's own displacement, step
 # FD_STEP of the input range, at inputs 2 % of the range from any singular one (truncation
-# ~h^4 f^(5), round-off ~1e-16 / h ~ 5e-12), relative to max(1, |J|); the issue asks 1e-8.
+# ~h^4 f^(5), round-off ~1e-16 / h), relative to max(1, |J|). Measured: 9.1e-11 on the kinds
+# (next to a dead centre), 2.0e-11 on the six-bars, 1.9e-11 on the five-bar (both columns);
+# the issue asks 1e-8.
 FD_STEP = 2e-5
 FD_RTOL = 1e-8
 
 # Loop residual along a path [m]: Newton stops at 1e-13 of the linkage's size and polishes
-# once more (measured <= 1e-15 m on metre-sized linkages); the issue asks 1e-12 m.
+# once more. Measured: <= 3.9e-15 m over the kinds' strokes, 8.9e-16 m on the six-bars,
+# 4.4e-16 m along the five-bar's path; the issue asks 1e-12 m.
 RESIDUAL_ATOL = 1e-12
 
 # Singular inputs against the closed form's (four-bar toggles and rocker limits) [rad]:
-# measured within 8.9e-16 on the cases below (the refinement stops at 1e-15 of arc length);
+# measured within 8.3e-16 on the cases below (the refinement stops at 1e-15 of arc length);
 # the issue asks 1e-9.
 SINGULAR_ATOL = 1e-9
 
@@ -307,6 +310,18 @@ def test_kinds_as_graphs_equal_their_closed_forms_on_every_branch(kind_case: Any
         for name, value in rates.items():
             worst_j = max(worst_j, _rel(general_rates[name], value))
     assert worst_x <= CLOSED_FORM_ATOL and worst_j <= CLOSED_FORM_JAC_RTOL, (worst_x, worst_j)
+
+
+def test_kinds_as_graphs_draw_the_closed_forms_points(kind_case: Any) -> None:
+    """Joint centres for drawing: every point both name (pivots, pins) coincides [m]."""
+    chain, mapped = kind_case
+    for b in mapped.chain.branches():
+        x = _stroke(chain, b)[::10]
+        closed, general = chain.points(x, branch=b), mapped.chain.points(x, branch=b)
+        common = set(closed) & set(general)
+        assert len(common) >= 3, common
+        for name in common:
+            np.testing.assert_allclose(general[name], closed[name], rtol=0, atol=CLOSED_FORM_ATOL)
 
 
 def test_kinds_as_graphs_assemble_over_their_closed_forms_strokes(kind_case: Any) -> None:
