@@ -6,7 +6,8 @@ turns back (the ends of its range), or the whole closed curve when a hinge input
 fully. Each branch is traced once by arc-length continuation (`analytic.linkage_singular`),
 which also locates its singularities, and kept as a table; a pose at an input is then
 Newton from the table's interpolation, checked to lie on the same side of every output
-singularity as the branch (the sign of det A), else found on the traced arc itself.
+singularity as the table's cell (the sign of det A) and within the cell, else found on the
+traced arc itself.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class Branch(NamedTuple):
     q: FloatArray  # (n, J) configurations
     full_turn: bool
     turn: FloatArray  # (J,) change of every coordinate over one full turn (2 pi multiples)
-    det_sign: float  # sign of det A inside the branch
+    det_sign: FloatArray  # (n,) sign of det A at each point (it flips at a bifurcation)
     singularities: tuple[Singularity, ...]
 
 
@@ -153,13 +154,12 @@ class LinkageChain:
             hinge = lk.col_scale == 1.0
             turn[hinge] = TWO_PI * np.round((q[-1] - q[0])[hinge] / TWO_PI)
         sings = [self._as_singularity(s.inputs[0], s.q, s, not ahead.folded) for _, s in found]
-        mid = q[len(q) // 2]
         return Branch(
             x,
             q,
             not ahead.folded,
             turn,
-            float(np.sign(lk.det_a(mid))),
+            np.sign(lk.det_a_batch(q)),
             tuple(sorted(sings, key=lambda s: s.input)),
         )
 
@@ -222,7 +222,8 @@ class LinkageChain:
         f = np.where(x1 != x0, (flat - x0) / np.where(x1 != x0, x1 - x0, 1.0), 0.0)
         guess = tab.q[k] + f[:, None] * (tab.q[k + 1] - tab.q[k])
         q, ok = lk.solve_batch(flat[:, None], guess)
-        ok &= np.sign(lk.det_a_batch(np.where(ok[:, None], q, guess))) == tab.det_sign
+        sign = np.sign(lk.det_a_batch(np.where(ok[:, None], q, guess)))
+        ok &= (sign == tab.det_sign[k]) | (sign == tab.det_sign[k + 1])
         span = np.max(np.abs((tab.q[k + 1] - tab.q[k]) / lk.col_scale), axis=1)
         ok &= np.max(np.abs((q - guess) / lk.col_scale), axis=1) <= span + 1e-9
         for n in np.flatnonzero(~ok):  # off the table's cell: find it on the traced arc

@@ -1,6 +1,6 @@
 """The project's four chain kinds rebuilt as planar-linkage graphs, for cross-checks.
 
-Each builder takes a closed-form chain, draws it at the middle of its input range on its
+Each builder takes a closed-form chain, draws it within its input range (KNOWN_POSE_AT) on its
 first branch (the known pose: joint centres from its `points`), seeds every branch from the
 closed form's pose there, and returns the `LinkageChain` with the linear map from joint
 coordinates to the closed form's coordinates (`Mapped`): a ground pivot's hinge angle is an
@@ -23,6 +23,11 @@ from analytic.linkage_chain import LinkageChain
 from analytic.linkage_graph import Joint, LinkageGraph, Prismatic, Revolute
 from analytic.series import Series
 from analytic.slider_crank import SliderCrank
+
+# Where in its range the known pose is drawn: off the middle, which for a symmetric range
+# can be a special configuration (a change-point four-bar's crossing at theta2 = 0, where
+# the rank of the constraint Jacobian drops and the mobility looks like two).
+KNOWN_POSE_AT = 0.4
 
 # closed-form coordinate -> ({joint: coefficient}, constant)
 CoordinateMap = dict[str, tuple[dict[str, float], float]]
@@ -75,7 +80,7 @@ def _build(
             lo, hi = chain.input_range(branch=branch)
         except ParameterError:  # a composed chain need not assemble on every branch
             continue
-        x = 0.5 * (lo + hi) if hi - lo < 2 * np.pi else 0.5
+        x = lo + KNOWN_POSE_AT * (hi - lo) if hi - lo < 2 * np.pi else 0.5
         pose = {k: float(v) for k, v in chain.pose(x, branch=branch).items()}
         joints = joints_at(pose, chain.points(x, branch=branch))
         if linkage is None:

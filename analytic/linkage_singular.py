@@ -10,7 +10,9 @@ the arc length:
 
 - det A (equivalently the tangent's t component, T_t = 0: the input turns back): an
   *output (forward) singularity*, J = -A^-1 B unbounded; for one input the lecture's
-  J^-1 = 0, the chain at a dead centre or an end of its range (`INVERSE_ZERO`);
+  J^-1 = 0, the chain at a dead centre or an end of its range (`INVERSE_ZERO`). Where det A
+  changes sign but the input moves on, two assembly modes cross (a bifurcation, where G
+  itself loses rank): reported as `INVERSE_ZERO` too, and the trace goes straight on;
 - det K_out, K = adj(A) B (= det(A) dy/dx, smooth through det A = 0), restricted to the
   rows of chosen outputs, one per input: an *input (inverse) singularity*, the outputs'
   Jacobian rank-deficient; for one input the lecture's J = 0 (`JACOBIAN_ZERO`).
@@ -60,6 +62,11 @@ OUTPUT_SINGULAR = (
     "output singularity: A = dF/d(dependent) loses rank, the dependent rates are unbounded "
     "(J infinite, J^-1 = 0): the inputs cannot move across here (a dead centre, an end "
     "of the assembly range)"
+)
+BIFURCATION = (
+    "output singularity where assembly modes cross (a bifurcation, e.g. a change-point "
+    "four-bar with every link on one line): A loses rank while the input moves on; the "
+    "trace keeps to the smooth continuation through it"
 )
 INPUT_SINGULAR = (
     "input singularity: the outputs' Jacobian loses rank (J = 0 for one input): the "
@@ -203,7 +210,10 @@ def trace(curve: Curve, q_start: FloatArray, *, t_end: float | None, forward: bo
                 )
             continue
         fold = np.sign(new_tan[-1]) != np.sign(tan[-1])
-        if not fold and np.sign(new_meas[1]) != np.sign(meas[1]) and meas[1] != 0.0:
+        if not fold and np.sign(new_meas[0]) != np.sign(meas[0]) and meas[0] != 0.0:
+            zb = _bisect(curve, z, tan, h, lambda zz, tt: curve.measures(zz)[0])
+            found.append((curve.t(zb), _singularity(curve, zb, None)))
+        elif not fold and np.sign(new_meas[1]) != np.sign(meas[1]) and meas[1] != 0.0:
             zi = _bisect(curve, z, tan, h, lambda zz, tt: curve.measures(zz)[1])
             found.append((curve.t(zi), _singularity(curve, zi, SingularityKind.JACOBIAN_ZERO)))
         if fold:
@@ -269,9 +279,13 @@ def _bisect(curve: Curve, z: FloatArray, tan: FloatArray, h: float, g) -> FloatA
     return best
 
 
-def _singularity(curve: Curve, z: FloatArray, kind: SingularityKind) -> LinkageSingularity:
+def _singularity(curve: Curve, z: FloatArray, kind: SingularityKind | None) -> LinkageSingularity:
+    """The singularity at z; kind None for a bifurcation (det A = 0 without a fold)."""
     q = curve.q(z)
-    text = OUTPUT_SINGULAR if kind is SingularityKind.INVERSE_ZERO else INPUT_SINGULAR
+    text = {SingularityKind.INVERSE_ZERO: OUTPUT_SINGULAR, None: BIFURCATION}.get(
+        kind, INPUT_SINGULAR
+    )
+    kind = SingularityKind.INVERSE_ZERO if kind is None else kind
     return LinkageSingularity(kind, q[curve.linkage.input_index].copy(), q, text)
 
 

@@ -406,6 +406,34 @@ def test_four_bar_singularities_located_where_the_closed_form_says(fb: FourBar) 
         )
 
 
+# A bifurcation is located less sharply than a fold: next to it the constraint Jacobian G
+# itself loses rank and the corrector's accuracy drops. Measured on the change-point
+# four-bar below: 4.2e-8 rad (branch +1) and 2.1e-8 rad (branch -1) from theta2 = 0.
+BIFURCATION_ATOL = 1e-7
+
+
+def test_change_point_four_bar_bifurcation_is_passed_on_the_smooth_continuation() -> None:
+    """s + l = p + q: at theta2 = 0 every link lies on the ground line and the closed
+    form's two branches (the sign of e3 x e4) cross. The linkage reports an output
+    singularity there (det A changes sign, the input moves on) and carries on along the
+    smooth continuation, which is the closed form's other branch beyond it."""
+    fb = FourBar(1.0, 0.8, 0.9, 0.7)
+    assert fb.grashof().value == "change-point"
+    chain = linkage_kinds.four_bar(fb).chain
+    for b in (1, -1):
+        found = chain.singularities(branch=b)
+        assert [s.kind for s in found] == [INVERSE] * 3
+        assert abs(found[1].input) <= BIFURCATION_ATOL and "cross" in found[1].description
+        before, after = np.array([-0.3, -0.01]), np.array([0.01, 0.3])
+        if chain.seeds is not None and b in chain.seeds:
+            seed_side = before if chain.seeds[b][0] < 0 else after
+            other = after if seed_side is before else before
+            same = chain.pose(seed_side, branch=b)["O4"]
+            np.testing.assert_allclose(same, fb.pose(seed_side, branch=b)["theta4"], atol=1e-12)
+            swapped = chain.pose(other, branch=b)["O4"]
+            np.testing.assert_allclose(swapped, fb.pose(other, branch=-b)["theta4"], atol=1e-12)
+
+
 # --- a five-bar: mobility two, a two-column J --------------------------------------------
 
 
