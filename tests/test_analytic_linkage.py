@@ -34,27 +34,27 @@ from analytic import (
 from analytic.chain import wrap_angle
 
 # Linkage against closed form, over the stroke (101 inputs, ends excluded, every branch).
-# Measured on 3 chains of each kind (seeded): coordinates within 3.8e-14 (rad or m, the
-# four-bar next to its toggle), J within 2.0e-13 relative to max(1, |J|) (the excavator's J
+# Measured on 2 chains of each kind (seeded): coordinates within 4.1e-14 (rad or m, the
+# four-bar next to its toggle), J within 2.1e-13 relative to max(1, |J|) (the excavator's J
 # next to a dead centre, where both sides lose digits as 1/distance). The issue asks 1e-12.
 CLOSED_FORM_ATOL = 1e-12
 CLOSED_FORM_JAC_RTOL = 1e-12
 
 # J against a five-point central difference of the linkage's own displacement, step
 # FD_STEP of the input range, at inputs 2 % of the range from any singular one (truncation
-# ~h^4 f^(5), round-off ~1e-16 / h), relative to max(1, |J|). Measured: 9.1e-11 on the kinds
+# ~h^4 f^(5), round-off ~1e-16 / h), relative to max(1, |J|). Measured: 7.8e-11 on the kinds
 # (next to a dead centre), 2.0e-11 on the six-bars, 1.9e-11 on the five-bar (both columns);
 # the issue asks 1e-8.
 FD_STEP = 2e-5
 FD_RTOL = 1e-8
 
 # Loop residual along a path [m]: Newton stops at 1e-13 of the linkage's size and polishes
-# once more. Measured: <= 3.9e-15 m over the kinds' strokes, 8.9e-16 m on the six-bars,
+# once more. Measured: <= 2.9e-15 m over the kinds' strokes, 8.9e-16 m on the six-bars,
 # 4.4e-16 m along the five-bar's path; the issue asks 1e-12 m.
 RESIDUAL_ATOL = 1e-12
 
 # Singular inputs against the closed form's (four-bar toggles and rocker limits) [rad]:
-# measured within 8.3e-16 on the cases below (the refinement stops at 1e-15 of arc length);
+# measured within 8.9e-16 on the cases below (the refinement stops at 1e-15 of arc length);
 # the issue asks 1e-9.
 SINGULAR_ATOL = 1e-9
 
