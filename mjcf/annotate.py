@@ -18,6 +18,7 @@ from typing import Any
 import mujoco
 
 from analytic.chain import wrap
+from mjcf.atomic import commit, stage_bytes
 from mjcf.custom_fields import PREFIX, read_chains, write_metadata
 from mjcf.errors import ModelError
 from mjcf.kinds import make_chain
@@ -210,19 +211,19 @@ def annotate(
         value = getattr(spec, attr)
         if src_dir != out_dir and not os.path.isabs(value or "."):
             setattr(spec, attr, os.path.relpath(src_dir / (value or "."), out_dir))
-    text = to_xml(spec)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    # Compiled under its temporary name beside `out` (its assets resolve the same way),
+    # so a copy that does not compile never replaces anything.
+    tmp = stage_bytes(out, to_xml(spec).encode())
     try:
-        tmp.write_text(text)
-        tmp.replace(out)
+        try:
+            mujoco.MjModel.from_xml_path(os.fspath(tmp))
+        except ValueError as exc:
+            raise ModelError(
+                f"the annotated copy {str(out)!r} does not compile ({str(exc).strip()}): its "
+                f"assets or plugins do not resolve from there; write it next to {str(path)!r}"
+            ) from exc
+        commit(tmp, out)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    try:
-        mujoco.MjModel.from_xml_path(os.fspath(out))
-    except ValueError as exc:
-        raise ModelError(
-            f"the annotated copy {str(out)!r} does not compile ({str(exc).strip()}): its assets "
-            f"or plugins do not resolve from there; write it next to {str(path)!r}"
-        ) from exc
     return rec, out

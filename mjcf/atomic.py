@@ -8,10 +8,11 @@ atomic), are flushed and fsynced, and `os.replace` puts them in place. On any ex
 KeyboardInterrupt included, the temporary file is removed and whatever file already had
 the final name is left untouched.
 
-Temporary names are `.{stem}.tmp-{random}{suffix}`: hidden, never equal to a final name,
-and ending in the target's suffix so that libraries choosing a format from the file name
-(matplotlib's `savefig`) still see `.png`. A run killed outright (SIGKILL, power loss)
-cannot remove its temporary files; `remove_stale_temps` removes them on the next run.
+Temporary names are `.{stem}.tmp-sv{random}{check}{suffix}`: hidden, never equal to a
+final name, and ending in the target's suffix so that libraries choosing a format from the
+file name (matplotlib's `savefig`) still see `.png`. `check` is a keyed hash of the rest of
+the name, a marker only this module writes: clean-up (`remove_stale_temps`, after a run
+killed outright) removes only names that carry it, never a user's `.notes.tmp-2024.txt`.
 
 Only regular files are ever replaced: a final name taken by a directory, a device node, a
 FIFO, a socket or a symbolic link (dangling or not), or a directory under /proc, /sys or
@@ -22,7 +23,9 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
+import re
 import secrets
 import stat
 from collections.abc import Iterator
@@ -40,6 +43,7 @@ __all__ = [
     "free_space_hint",
     "remove_stale_temps",
     "reserve_temp",
+    "stage_bytes",
     "temp_name_glob",
     "write_bytes",
     "write_text",
@@ -158,11 +162,39 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+# The key of the marker in temporary names: not a secret, a signature that a name chosen
+# by a person or another tool does not carry by chance (1 in 2**32).
+_TEMP_KEY = b"sim-validate temporary file"
+_TEMP_NAME = re.compile(
+    r"\.(?P<stem>.*)\.tmp-sv(?P<random>[0-9a-f]{8})(?P<check>[0-9a-f]{8})(?P<suffix>.*)"
+)
+# Longest stem kept whole in a temporary name: NAME_MAX is 255 bytes, and the marker with a
+# suffix such as ".png" takes ~30 of them.
+_TEMP_STEM_BYTES = 200
+
+
+def _temp_check(stem: str, random: str, suffix: str) -> str:
+    data = f"{stem}\0{random}\0{suffix}".encode("utf-8", "surrogateescape")
+    return hashlib.blake2b(data, key=_TEMP_KEY, digest_size=4).hexdigest()
+
+
+def _temp_stem(target: Path) -> str:
+    """The target's stem as kept in its temporary name (cut to fit NAME_MAX)."""
+    raw = target.stem.encode("utf-8", "surrogateescape")[:_TEMP_STEM_BYTES]
+    return raw.decode("utf-8", "ignore")
+
+
+def temp_name(target: Path, random: str) -> str:
+    """The temporary name of `target` for a random token of 8 hex digits."""
+    stem = _temp_stem(target)
+    return f".{stem}.tmp-sv{random}{_temp_check(stem, random, target.suffix)}{target.suffix}"
+
+
 def temp_name_glob(path: str | os.PathLike[str]) -> str:
     """Glob pattern (relative to the target's directory) matching the temporary files that
     writing `path` may create; for tests and clean-up checks."""
     p = Path(path)
-    return f".{p.stem}.tmp-*{p.suffix}"
+    return f".{_temp_stem(p)}.tmp-sv*{p.suffix}"
 
 
 def check_output_dir(directory: str | os.PathLike[str]) -> Path:
@@ -220,7 +252,7 @@ def _reserve_temp(target: Path) -> tuple[Path, int]:
     check_output_dir(target.parent)
     check_target(target)
     for _ in range(16):
-        tmp = target.with_name(f".{target.stem}.tmp-{secrets.token_hex(4)}{target.suffix}")
+        tmp = target.with_name(temp_name(target, secrets.token_hex(4)))
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
         except FileExistsError:
@@ -299,6 +331,24 @@ def reserve_temp(path: str | os.PathLike[str]) -> Path:
     return tmp
 
 
+def stage_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """`data` written and fsynced under a fresh temporary name beside `path`, for a
+    `commit` later (the temporary file is removed if the write fails)."""
+    tmp, fd = _reserve_temp(Path(path))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write '{path}': {os_error_hint(exc, tmp.parent)}") from exc
+        raise
+    return tmp
+
+
 def commit(tmp: Path, path: str | os.PathLike[str]) -> Path:
     """Rename the finished temporary file `tmp` to `path` (checked as check_target)."""
     _rename(tmp, Path(path))
@@ -306,8 +356,11 @@ def commit(tmp: Path, path: str | os.PathLike[str]) -> Path:
 
 
 def is_temp_name(name: str) -> bool:
-    """Whether `name` is one of the temporary names this module makes."""
-    return name.startswith(".") and ".tmp-" in name
+    """Whether `name` is one of the temporary names this module makes (its marker checks)."""
+    m = _TEMP_NAME.fullmatch(name)
+    if m is None:
+        return False
+    return m["check"] == _temp_check(m["stem"], m["random"], m["suffix"])
 
 
 def remove_stale_temps(directory: str | os.PathLike[str]) -> list[Path]:
@@ -315,11 +368,18 @@ def remove_stale_temps(directory: str | os.PathLike[str]) -> list[Path]:
     temporary name; call it only while holding the directory's lock). Returns them."""
     removed = []
     for p in Path(directory).iterdir():
-        if is_temp_name(p.name) and p.is_file() and not p.is_symlink():
+        if is_temp_name(p.name) and stat.S_ISREG(_lstat_mode(p)):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
                 removed.append(p)
     return removed
+
+
+def _lstat_mode(path: Path) -> int:
+    try:
+        return os.lstat(path).st_mode
+    except OSError:
+        return 0
 
 
 def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

@@ -19,15 +19,21 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mjcf.atomic import write_text
-from sim_validate.errors import BaselineError
+from mjcf.atomic import check_output_dir, check_target, write_text
+from sim_validate.bounded_read import BoundedReadError, read_json
+from sim_validate.errors import BaselineError, UsageError
 
 BASELINE_SCHEMA = 1
+
+# Largest baseline file read [bytes]: the bundled one is ~10 kB for 4 models; 8 MB holds
+# thousands of models and refuses `/dev/zero`-sized mistakes at once.
+MAX_BASELINE_BYTES = 8 * 1024 * 1024
 
 # The committed baseline of the bundled models, relative to the repository root.
 BUNDLED_BASELINE = Path("baselines") / "bundled.json"
@@ -238,43 +244,82 @@ def compare(
     return Comparison(source, tuple(failures), tuple(notes), compared)
 
 
-def read_baseline(path: str | Path) -> dict[str, Any]:
-    """The baseline document stored at `path`; BaselineError naming the problem."""
-    p = Path(path)
-    hint = f"write one with: sim-validate run --write-baseline {p}"
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BaselineError(f"baseline file '{p}' does not exist; {hint}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BaselineError(f"cannot read baseline file '{p}' ({exc}); {hint}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise BaselineError(f"baseline file '{p}' is not JSON ({exc}); {hint}") from None
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _verdict_problem(name: str, verdict: str, v: Any) -> str | None:
+    """What is wrong with one stored verdict, or None: `passed` a boolean, `error` a finite
+    non-negative number or null (a diverged run), `coverage` a mapping of finite numbers."""
+    where = f"model {name!r} verdict {verdict!r}"
+    if not isinstance(v, dict) or not isinstance(v.get("passed"), bool):
+        return f"{where} has no boolean 'passed'"
+    error = v.get("error")
+    if error is not None and not (_number(error) and error >= 0):
+        return f"{where} has error {str(error)[:40]!r}, not a finite number >= 0 or null"
+    coverage = v.get("coverage", {})
+    if not isinstance(coverage, dict) or not all(_number(c) for c in coverage.values()):
+        return f"{where} has a coverage that is not a mapping of finite numbers"
+    return None
+
+
+def _document_problem(doc: Any) -> str | None:
+    """What makes `doc` no baseline the comparison can use, or None."""
     if not isinstance(doc, dict) or doc.get("schema") != BASELINE_SCHEMA:
         found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise BaselineError(
-            f"baseline file '{p}' is not a baseline of schema {BASELINE_SCHEMA} "
-            f"(found {found!r}); {hint}"
-        )
+        return f"is not a baseline of schema {BASELINE_SCHEMA} (found {str(found)[:40]!r})"
     models = doc.get("models")
-    ok = (
+    if not (
         isinstance(doc.get("versions"), dict)
         and isinstance(doc.get("scenario"), dict)
         and isinstance(models, dict)
         and all(
-            isinstance(m, dict)
-            and isinstance(m.get("verdicts"), dict)
-            and all(isinstance(v, dict) and "passed" in v for v in m["verdicts"].values())
-            for m in models.values()
+            isinstance(m, dict) and isinstance(m.get("verdicts"), dict) for m in models.values()
         )
-    )
-    if not ok:
-        raise BaselineError(
-            f"baseline file '{p}' lacks versions, scenario or per-model verdicts; {hint}"
+    ):
+        return "lacks versions, scenario or per-model verdicts"
+    for name, m in models.items():
+        for verdict, v in m["verdicts"].items():
+            problem = _verdict_problem(name, verdict, v)
+            if problem is not None:
+                return problem
+    return None
+
+
+def read_baseline(path: str | Path) -> dict[str, Any]:
+    """The baseline document stored at `path` (a regular file, read under the caps of
+    `sim_validate.bounded_read`); BaselineError naming the problem."""
+    p = Path(path)
+    hint = f"write one with: sim-validate run --write-baseline {p}"
+    if not os.path.lexists(p):
+        raise BaselineError(f"baseline file '{p}' does not exist; {hint}")
+    try:
+        doc = read_json(p, cap=MAX_BASELINE_BYTES, what="baseline file")
+    except BoundedReadError as exc:
+        raise BaselineError(f"{exc}; {hint}") from None
+    problem = _document_problem(doc)
+    if problem is not None:
+        raise BaselineError(f"baseline file '{p}' {problem}; {hint}")
+    return dict(doc)
+
+
+def check_baseline_target(path: Path, *, out: Path) -> None:
+    """UsageError unless `path` may receive the baseline: a new name or a regular file, in
+    a writable directory that is not the output folder `out` (whose files the run replaces,
+    and whose summary and recordings the baseline would replace in turn). Checked before
+    anything is written."""
+    check_output_dir(path.parent)
+    check_target(path)
+    parent = os.path.realpath(path.parent)
+    if parent == os.path.realpath(out) or _inside(parent, os.path.realpath(out)):
+        raise UsageError(
+            f"--write-baseline '{path}' is inside the output folder '{out}', whose files "
+            "each run replaces; write the baseline elsewhere (e.g. baselines/bundled.json)"
         )
-    return doc
+
+
+def _inside(path: str, directory: str) -> bool:
+    return path.startswith(directory.rstrip("/") + "/")
 
 
 def baseline_text(document: Mapping[str, Any]) -> str:

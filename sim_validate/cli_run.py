@@ -91,13 +91,16 @@ def _print_table(reports: Sequence[ModelReport]) -> None:
 def run_command(args: argparse.Namespace) -> int:
     """`sim-validate run`: validate, print, compare with or write the baseline; the exit code."""
     scenario = _scenario(args)
-    from sim_validate.baseline import compare, read_baseline, write_baseline
+    from sim_validate.baseline import (
+        check_baseline_target,
+        compare,
+        read_baseline,
+        write_baseline,
+    )
 
     stored = read_baseline(args.baseline) if args.baseline else None
     if args.write_baseline:
-        from mjcf.atomic import check_output_dir
-
-        check_output_dir(args.write_baseline.parent)
+        check_baseline_target(args.write_baseline, out=args.out)
     for t in args.models:
         _file_or_name(t, command="run")
     from sim_validate.runner import resolve, run_models

@@ -3,11 +3,12 @@
 Each `run` or `check` into a folder replaces that folder's earlier outputs. Once every
 input is checked and the folder's lock is held (`sim_validate.lock`), the run:
 
-1. removes the temporary files a killed run left (`.NAME.tmp-*`);
+1. removes the temporary files a killed run left (names carrying `mjcf.atomic`'s marker);
 2. rewrites `summary.json` with no models, naming in `unfinished` this run's models and
    those of the earlier summary (listed or unfinished there): the files under those names
    are no longer described by any summary (a failure here, e.g. an immutable or read-only
-   summary, stops the run before anything else is touched);
+   summary, stops the run before anything else is touched; a `summary.json` the suite did
+   not write is refused before anything is simulated, and so left with every file it names);
 3. removes the recordings and plots under those earlier names (regular files only;
    files the suite did not write are left alone);
 4. as each model's two files are complete, renames them into place together with a
@@ -21,7 +22,6 @@ name in `unfinished`, which the next run removes.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import stat
@@ -31,12 +31,18 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from mjcf.atomic import remove_stale_temps, reserve_temp, write_text
+from mjcf.atomic import remove_stale_temps, stage_bytes, write_text
+from mjcf.errors import OutputError
+from sim_validate.bounded_read import BoundedReadError, read_json
+from sim_validate.safe_names import output_name
 from sim_validate.scenario import Scenario
-from sim_validate.summary import summary_document, to_json_text
+from sim_validate.summary import SCHEMA_VERSION, summary_document, to_json_text
 from sim_validate.validate import ModelReport
 
 SUMMARY = "summary.json"
+# Largest summary read back [bytes]: one of the four bundled models is ~60 kB; a run of
+# hundreds of models stays far below it.
+MAX_SUMMARY_BYTES = 64 * 1024 * 1024
 OUTPUT_SUFFIXES = (".rrd", ".png")
 
 
@@ -61,43 +67,64 @@ def stage_summary(
     out: Path, reports: Sequence[ModelReport], scenario: Scenario, unfinished: Sequence[str]
 ) -> Path:
     """The summary written and fsynced under a temporary name, for `atomic.commit`."""
-    tmp = reserve_temp(out / SUMMARY)
-    try:
-        with open(tmp, "wb") as f:
-            f.write(to_json_text(document(reports, scenario, unfinished)).encode())
-            f.flush()
-            os.fsync(f.fileno())
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    return tmp
+    return stage_bytes(
+        out / SUMMARY, to_json_text(document(reports, scenario, unfinished)).encode()
+    )
 
 
 def _safe_name(name: object) -> str | None:
-    """A model name read from an earlier summary, if it can only name a file in the folder."""
-    if isinstance(name, str) and name and "/" not in name and "\0" not in name:
-        return None if name.startswith(".") else name
-    return None
+    """A model name read from an earlier summary, if it is an output name the suite makes
+    (`sim_validate.safe_names`): only such names can be files of the suite's."""
+    return name if isinstance(name, str) and name and output_name(name) == name else None
+
+
+def _is_own_summary(doc: Any) -> bool:
+    """Whether `doc` is a summary the suite wrote: its schema, and its marker (the suite's
+    version under `versions`), with a list of models."""
+    return (
+        isinstance(doc, dict)
+        and doc.get("schema") == SCHEMA_VERSION
+        and isinstance(doc.get("versions"), dict)
+        and isinstance(doc["versions"].get("sim_validate"), str)
+        and isinstance(doc.get("models"), list)
+    )
+
+
+def earlier_summary(out: Path) -> dict[str, Any] | None:
+    """The folder's current summary (None if there is none); OutputError if a file of
+    that name is not a summary the suite wrote (it is then left as it is, and so is every
+    file it lists)."""
+    path = out / SUMMARY
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise OutputError(f"cannot read '{path}': {exc.strerror}") from None
+    if not stat.S_ISREG(mode):
+        return None  # refused by check_target before anything is written
+    try:
+        doc = read_json(path, cap=MAX_SUMMARY_BYTES, what="summary")
+    except BoundedReadError as exc:
+        doc, why = None, str(exc)
+    else:
+        why = "it is not a summary sim-validate wrote"
+    if not _is_own_summary(doc):
+        raise OutputError(
+            f"refusing to replace '{path}': {why}; move it away or choose another --out"
+        )
+    return doc
 
 
 def earlier_names(out: Path) -> list[str]:
     """The model names the folder's current summary lists or calls unfinished."""
-    path = out / SUMMARY
-    try:
-        if not stat.S_ISREG(os.lstat(path).st_mode):
-            return []
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    doc = earlier_summary(out)
+    if doc is None:
         return []
-    names: list[object] = []
-    if isinstance(doc, dict):
-        models = doc.get("models")
-        if isinstance(models, list):
-            names += [m.get("name") for m in models if isinstance(m, dict)]
-        unfinished = doc.get("unfinished")
-        if isinstance(unfinished, list):
-            names += unfinished
+    names: list[object] = [m.get("name") for m in doc["models"] if isinstance(m, dict)]
+    unfinished = doc.get("unfinished")
+    if isinstance(unfinished, list):
+        names += unfinished
     return [n for n in dict.fromkeys(_safe_name(x) for x in names) if n is not None]
 
 

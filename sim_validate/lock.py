@@ -3,16 +3,21 @@
 Two runs writing one folder at once would each rewrite `summary.json` describing its own
 models while the other's files appear beside them. A run therefore holds an exclusive
 `flock` on `OUT/.sim-validate.lock` while it writes; a second run refuses at once (exit 2)
-naming the holder's process id and command. The lock file is removed when the run ends;
-one left by a killed run is free (the kernel drops a dead process's locks) and is taken
-over and removed by the next run.
+naming the holder's process id and command (control characters shown as '?'). The lock
+file is created exclusively (`O_EXCL | O_NOFOLLOW`: never a link followed, never a FIFO
+opened) and removed when the run ends; one left by a killed run is free (the kernel drops
+a dead process's locks): the next run locks it, checks it is a regular file of one link
+holding what the suite writes, removes it and creates its own. Anything else at that name
+is refused (exit 2), never written or removed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import os
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,53 +27,111 @@ from mjcf.errors import OutputError
 LOCK_NAME = ".sim-validate.lock"
 
 
-def _holder(path: Path) -> str:
+# What the suite writes into its lock: "pid N: sim-validate ..." (a file of that name not
+# starting so is someone else's, and is refused rather than taken over).
+_HOLDER_PREFIX = b"pid "
+_HOLDER_MAX = 400
+_OPEN_FLAGS = os.O_RDWR | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_NOCTTY
+
+
+def _printable(text: str) -> str:
+    """`text` with control characters (a terminal's escape sequences) shown as '?'."""
+    return "".join(c if c.isprintable() else "?" for c in text)
+
+
+def _holder(fd: int) -> str:
     try:
-        text = path.read_text(errors="replace").strip()
+        text = os.pread(fd, _HOLDER_MAX, 0).decode(errors="replace").strip()
     except OSError:
         return "another process"
-    return text[:200] or "another process"
+    return _printable(text[:200]) or "another process"
+
+
+def _refuse(directory: Path, path: Path, what: str) -> OutputError:
+    return OutputError(
+        f"'{path}' is {what}, not the lock sim-validate creates; remove it or choose another "
+        f"--out than '{directory}'"
+    )
+
+
+def _open_existing(directory: Path, path: Path) -> int | None:
+    """A descriptor of the lock file a run created at `path` (None: it vanished). Refused
+    unless a regular file of one link whose content the suite wrote: never a FIFO, a
+    device, a symbolic link or a hard link to a file elsewhere."""
+    try:
+        fd = os.open(path, _OPEN_FLAGS)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise _refuse(directory, path, "a symbolic link") from None
+        raise OutputError(
+            f"cannot lock output directory '{directory}': {os_error_hint(exc, directory)}"
+        ) from exc
+    st = os.fstat(fd)
+    problem = None
+    if not stat.S_ISREG(st.st_mode):
+        problem = "a FIFO, device or socket"
+    elif st.st_nlink != 1:
+        problem = f"a file with {st.st_nlink} hard links"
+    elif st.st_size and os.pread(fd, len(_HOLDER_PREFIX), 0) != _HOLDER_PREFIX:
+        problem = "a file sim-validate did not write"
+    if problem is not None:
+        os.close(fd)
+        raise _refuse(directory, path, problem)
+    return fd
+
+
+def _acquire(directory: Path, path: Path) -> int:
+    """Create the lock file exclusively and lock it; a stale one a killed run left is
+    checked (as `_open_existing`), locked, removed and created afresh."""
+    while True:
+        try:
+            fd = os.open(path, _OPEN_FLAGS | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            fd = None
+        except OSError as exc:
+            raise OutputError(
+                f"cannot lock output directory '{directory}': {os_error_hint(exc, directory)}"
+            ) from exc
+        fresh = fd is not None
+        fd = fd if fd is not None else _open_existing(directory, path)
+        if fd is None:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _holder(fd)
+            os.close(fd)
+            raise OutputError(
+                f"output directory '{directory}' is being written by another sim-validate "
+                f"run ({holder}); wait for it to finish or choose another --out"
+            ) from None
+        if fresh:
+            return fd
+        # A killed run's lock, now held here: remove it (if it is still the file at that
+        # name) and create a fresh one exclusively.
+        with contextlib.suppress(OSError):
+            if os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False)):
+                os.unlink(path)
+        os.close(fd)
 
 
 @contextlib.contextmanager
 def folder_lock(directory: Path) -> Iterator[Path]:
     """Hold the lock of output folder `directory` for the block; OutputError if another
-    run holds it (naming it) or the lock file cannot be created."""
+    run holds it (naming it), or the lock's name is taken by anything the suite did not
+    create, or the lock file cannot be created."""
     path = directory / LOCK_NAME
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o644)
-        except OSError as exc:
-            raise OutputError(
-                f"cannot lock output directory '{directory}': {os_error_hint(exc, directory)}"
-            ) from exc
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise OutputError(
-                f"output directory '{directory}' is being written by another sim-validate "
-                f"run ({_holder(path)}); wait for it to finish or choose another --out"
-            ) from None
-        # The file may have been removed (by the holder ending) between open and flock:
-        # then this lock guards nothing; take the lock of the file now at that name.
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()}: {' '.join(_argv())}".encode()[:400])
-    except OSError:
-        pass  # the holder's name is a courtesy; the lock itself is held
+    fd = _acquire(directory, path)
+    with contextlib.suppress(OSError):  # the holder's name is a courtesy; the lock is held
+        os.write(fd, f"pid {os.getpid()}: {' '.join(_argv())}".encode()[:_HOLDER_MAX])
     try:
         yield path
     finally:
         with contextlib.suppress(OSError):
-            os.unlink(path)  # removed while still locked: no one can hold a stale inode
+            if os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False)):
+                os.unlink(path)  # removed while still locked: no one can hold a stale inode
         os.close(fd)
 
 

@@ -35,6 +35,7 @@ from sim_validate.budget import check_budget
 from sim_validate.errors import UsageError
 from sim_validate.folder import (
     SUMMARY,
+    earlier_summary,
     remove_outputs,
     signals_deferred,
     stage_summary,
@@ -44,6 +45,7 @@ from sim_validate.folder import (
 from sim_validate.found import Found
 from sim_validate.lock import folder_lock
 from sim_validate.outputs import OutputWriter, Pending
+from sim_validate.safe_names import distinct_output_names
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject
 from sim_validate.validate import ModelReport, model_name, prepare_file, report_of
@@ -101,7 +103,13 @@ def run_models(
             prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
             for r in refs
         ]
-        subjects = [(f, s) for f in found for s in f.subjects]
+        pairs = [(f, s) for f in found for s in f.subjects]
+        if out is not None:  # each subject names its files: one safe, distinct component
+            safe = distinct_output_names([s.name for _, s in pairs])
+            pairs = [
+                (f, dataclasses.replace(s, name=n)) for (f, s), n in zip(pairs, safe, strict=True)
+            ]
+        subjects = pairs
         steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
         check_budget(scenario, held=min(len(subjects), HELD_MODELS), timestep=min(steps or [0]))
         if out is None:
@@ -171,6 +179,7 @@ def _check_targets(out: Path, names: Sequence[str]) -> None:
     files = [SUMMARY] + [f"{n}{ext}" for n in names for ext in (".rrd", ".png")]
     for name in files:
         check_target(out / name)
+    earlier_summary(out)  # a summary.json of someone else's is refused, not replaced
 
 
 class _Progress:

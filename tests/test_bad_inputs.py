@@ -340,7 +340,9 @@ def _prepare(root: Path, case: Case) -> Path:
     work = root / re.sub(r"[^A-Za-z0-9_.-]", "_", case.id)
     out = work / "out"
     out.mkdir(parents=True)
-    (out / "summary.json").write_text('{"schema": 1, "passed": true, "models": []}\n')
+    (out / "summary.json").write_text(
+        '{"schema": 1, "versions": {"sim_validate": "0"}, "passed": true, "models": []}\n'
+    )
     for name in (*bundled_names(), "model", "m", "missing", "a"):
         (out / f"{name}.rrd").write_bytes(b"previous recording of " + name.encode())
         (out / f"{name}.png").write_bytes(PNG_SIGNATURE + b"previous plot of " + name.encode())

@@ -267,7 +267,9 @@ def _tmpfs(where: Path, size: str) -> Iterator[Path]:
 @contextlib.contextmanager
 def _read_only(where: Path) -> Iterator[Path]:
     where.mkdir(exist_ok=True)
-    (where / "summary.json").write_text('{"schema": 1, "models": []}\n')
+    (where / "summary.json").write_text(
+        '{"schema": 1, "versions": {"sim_validate": "0"}, "models": []}\n'
+    )
     with _mounted(where, "--bind", str(where)):
         r = subprocess.run(["mount", "-o", "remount,bind,ro", str(where)], capture_output=True)
         if r.returncode != 0:
