@@ -103,13 +103,9 @@ def run_models(
             prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
             for r in refs
         ]
-        pairs = [(f, s) for f in found for s in f.subjects]
-        if out is not None:  # each subject names its files: one safe, distinct component
-            safe = distinct_output_names([s.name for _, s in pairs])
-            pairs = [
-                (f, dataclasses.replace(s, name=n)) for (f, s), n in zip(pairs, safe, strict=True)
-            ]
-        subjects = pairs
+        if out is not None:
+            found = _with_output_names(found)
+        subjects = [(f, s) for f in found for s in f.subjects]
         steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
         check_budget(scenario, held=min(len(subjects), HELD_MODELS), timestep=min(steps or [0]))
         if out is None:
@@ -162,6 +158,18 @@ def run_models(
         if writer is not None:
             writer.close(cancel=True)
         raise
+
+
+def _with_output_names(found: Sequence[Found]) -> list[Found]:
+    """`found` with each subject named by its output name: one safe path component,
+    distinct from every other subject's (UsageError before anything is simulated)."""
+    names = iter(distinct_output_names([s.name for f in found for s in f.subjects]))
+    return [
+        dataclasses.replace(
+            f, subjects=[dataclasses.replace(s, name=next(names)) for s in f.subjects]
+        )
+        for f in found
+    ]
 
 
 def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:
