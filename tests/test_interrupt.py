@@ -198,7 +198,7 @@ def test_killed_run_takes_its_workers_with_it_and_the_next_run_cleans_up(
 ) -> None:
     out = tmp_path / "out"
     out.mkdir()
-    stale = reserve_temp(out / "four-bar.rrd")  # as a SIGKILL mid-write leaves one
+    reserve_temp(out / "four-bar.rrd")  # as a SIGKILL mid-write leaves one
     args, names = _models(tmp_path)
     proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path)
     wait_until(lambda: bool(summary_names(out)), proc, "the first model listed")

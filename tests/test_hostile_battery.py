@@ -1,0 +1,291 @@
+"""The hostile battery of issue 22: names from a model that try to leave the output folder,
+files of the user's that look like the suite's, names the suite's outputs share, inputs
+that block or never end, and what must be refused before anything is written.
+
+Each case reproduces a defect the battery found; what the suite must do is in the
+README's "Exit codes" and "Guarantees on paths".
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import FAST, RunCli, run_main, snapshot
+
+from mjcf.atomic import is_temp_name, remove_stale_temps, reserve_temp
+from mjcf.bundled import bundled_path
+from mjcf.errors import OutputError
+from sim_validate.errors import UsageError
+from sim_validate.lock import LOCK_NAME, folder_lock
+from sim_validate.safe_names import MAX_NAME, distinct_output_names, output_name
+
+HAND = Path(__file__).parent / "models" / "excavator_hand.xml"
+# A user's files that look like the suite's temporary names, outputs or lock.
+USER_FILES = {
+    ".notes.tmp-2024.txt": b"my notes\n",
+    ".x.tmp-1.png": b"my picture\n",
+    ".four-bar.tmp-0badcafe.rrd": b"not the suite's\n",
+    "holiday.png": b"my holiday\n",
+}
+HOSTILE_NAMES = (
+    "x/../../../../sentinel/pwn",
+    "bo/om",
+    "..",
+    ".",
+    ".hidden",
+    ".x.tmp-1",
+    "a" * 300,
+    "nul%00\u2400",
+    "tab\tnew\nline",
+    "\x1b[31mred",
+    "",
+)
+
+
+def _one_line_error(err: str, *fragments: str) -> None:
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("sim-validate: error: "), err
+    for fragment in fragments:
+        assert fragment.lower() in err.lower(), f"missing {fragment!r} in {err!r}"
+
+
+# --- names ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_an_output_name_is_one_visible_path_component(name: str) -> None:
+    safe = output_name(name)
+    assert safe and "/" not in safe and "\0" not in safe and ".." not in safe
+    assert not safe.startswith(".") and len(safe) <= MAX_NAME
+    assert re.fullmatch(r"[A-Za-z0-9._+-]+", safe), safe
+    assert output_name(safe) == safe  # a summary's names read back are output names
+
+
+def test_two_subjects_never_share_a_file() -> None:
+    with pytest.raises(UsageError, match=re.escape("same outputs 'a_b.rrd'")):
+        distinct_output_names(["a/b", "a_b"])
+    with pytest.raises(UsageError, match="same outputs"):
+        distinct_output_names(["Boom", "boom"])  # one file on a case-insensitive disk
+    long = ["a" * 300 + "1", "a" * 300 + "2"]
+    assert len(set(distinct_output_names(long))) == 2
+
+
+@pytest.mark.slow
+def test_hostile_chain_names_stay_inside_out_and_leave_the_users_files(
+    tmp_path: Path, run_cli: RunCli
+) -> None:
+    """Three chains named after bodies `x/../../../../sentinel/pwn`, 300 characters and
+    `.x.tmp-1 %00 <symbol for null>`, in a model file named `.x.tmp-1.xml`: nothing written
+    or removed outside `--out`, the user's files in it untouched, every output listed."""
+    text = HAND.read_text()
+    for old, new in (("boom", HOSTILE_NAMES[0]), ("arm", "a" * 300), ("bucket", ".x.tmp-1 \u2400")):
+        text = re.sub(rf'"{old}"', f'"{new}"', text)
+    work = tmp_path / "a" / "b" / "c"
+    out = work / "out"
+    out.mkdir(parents=True)
+    (work / ".x.tmp-1.xml").write_text(text)
+    for name, data in USER_FILES.items():
+        (out / name).write_bytes(data)
+    outside = {k: v for k, v in snapshot(tmp_path).items() if not k.startswith("a/b/c/out")}
+    r = run_cli("run", ".x.tmp-1.xml", "--out", "out", "--duration", "0.6", cwd=work)
+    assert r.returncode in (0, 1) and "Traceback" not in r.stderr, r.stderr
+    after = snapshot(tmp_path)
+    assert {k: v for k, v in after.items() if not k.startswith("a/b/c/out")} == outside
+    for name, data in USER_FILES.items():
+        assert (out / name).read_bytes() == data, f"the user's {name} was changed"
+    summary = json.loads((out / "summary.json").read_text())
+    listed = {Path(f).name for m in summary["models"] for f in m["outputs"].values()}
+    assert len(summary["models"]) == 3 and len(listed) == 6
+    present = {p.name for p in out.iterdir()}
+    assert present == {"summary.json", *listed, *USER_FILES}, present
+
+
+def test_outputs_shared_by_two_models_are_refused_before_simulating(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`excavator_hand.xml`'s boom chain and a model file `excavator_hand_boom.xml`."""
+    shutil.copy(HAND, tmp_path / "excavator_hand.xml")
+    shutil.copy(bundled_path("cylinder-crank"), tmp_path / "excavator_hand_boom.xml")
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    r = run_main(["run", "excavator_hand.xml", "excavator_hand_boom.xml", "--out", "out"], capfd)
+    assert r.returncode == 2
+    _one_line_error(r.stderr, "excavator-hand-boom.rrd", "same outputs")
+    assert snapshot(tmp_path) == before
+
+
+# --- temporary names, the summary and the lock --------------------------------------------
+
+
+def test_clean_up_removes_only_the_suites_temporary_files(tmp_path: Path) -> None:
+    for name, data in USER_FILES.items():
+        (tmp_path / name).write_bytes(data)
+    ours = [reserve_temp(tmp_path / "four-bar.rrd"), reserve_temp(tmp_path / ("a" * 250 + ".png"))]
+    assert all(is_temp_name(p.name) for p in ours)
+    assert not any(is_temp_name(n) for n in USER_FILES)
+    assert sorted(remove_stale_temps(tmp_path)) == sorted(ours)
+    assert {p.name for p in tmp_path.iterdir()} == set(USER_FILES)
+
+
+def _run_fast(out: Path, capfd: pytest.CaptureFixture[str], *extra: str) -> tuple[int, str]:
+    r = run_main(["run", "cylinder-crank", "--out", str(out), *FAST, *extra], capfd)
+    return r.returncode, r.stderr
+
+
+def test_a_foreign_summary_and_the_files_it_lists_are_left_alone(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({"models": [{"name": "holiday"}]}))
+    (out / "holiday.png").write_bytes(b"my holiday\n")
+    before = snapshot(tmp_path)
+    code, err = _run_fast(out, capfd)
+    assert code == 2
+    _one_line_error(err, "summary.json", "not a summary sim-validate wrote")
+    assert snapshot(tmp_path) == before
+
+
+def test_a_huge_summary_in_out_is_refused_unread(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / "summary.json", "wb") as f:
+        f.truncate(12 * 1024**3)  # sparse: 12 GB that take no disk
+    code, err = _run_fast(out, capfd)
+    assert code == 2
+    _one_line_error(err, "summary.json", "over the")
+    assert (out / "summary.json").stat().st_size == 12 * 1024**3
+
+
+@pytest.mark.parametrize("kind", ["fifo", "hard-link", "symlink", "foreign"])
+def test_the_lock_name_taken_by_anything_else_is_refused_and_kept(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], kind: str
+) -> None:
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere.txt"
+    out.mkdir()
+    elsewhere.write_text("precious\n")
+    lock = out / LOCK_NAME
+    if kind == "fifo":
+        os.mkfifo(lock)
+    elif kind == "hard-link":
+        os.link(elsewhere, lock)
+    elif kind == "symlink":
+        lock.symlink_to(elsewhere)
+    else:
+        lock.write_text("my own lock file\n")
+    before = snapshot(tmp_path)
+    code, err = _run_fast(out, capfd)
+    assert code == 2
+    _one_line_error(err, LOCK_NAME, "remove it")
+    assert snapshot(tmp_path) == before
+    assert os.path.lexists(lock)
+
+
+def test_the_lock_holder_is_shown_without_control_characters(tmp_path: Path) -> None:
+    lock = tmp_path / LOCK_NAME
+    lock.write_bytes(b"pid 1: sim-validate run \x1b]0;owned\x07\x1b[31m")
+    with open(lock, "rb") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with (
+            pytest.raises(OutputError, match="another sim-validate run") as info,
+            folder_lock(tmp_path),
+        ):
+            pass
+    assert "\x1b" not in str(info.value) and "\x07" not in str(info.value)
+    assert lock.exists()
+
+
+def test_a_killed_runs_lock_is_taken_over(tmp_path: Path) -> None:
+    (tmp_path / LOCK_NAME).write_text("pid 999999: sim-validate run")
+    with folder_lock(tmp_path) as path:
+        assert path.read_text().startswith(f"pid {os.getpid()}: ")
+    assert not path.exists()
+
+
+# --- --write-baseline ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("target", ["out/summary.json", "out/cylinder-crank.rrd", "out/new.json",
+                                    "a-directory", "a-symlink"])  # fmt: skip
+def test_write_baseline_onto_outputs_or_special_files_is_refused_first(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    target: str,
+) -> None:  # fmt: skip
+    out = tmp_path / "out"
+    out.mkdir()
+    (tmp_path / "a-directory").mkdir()
+    (tmp_path / "real.json").write_text("{}")
+    (tmp_path / "a-symlink").symlink_to(tmp_path / "real.json")
+    for name in ("cylinder-crank.rrd", "cylinder-crank.png"):
+        (out / name).write_bytes(b"an earlier output\n")
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    code, err = _run_fast(Path("out"), capfd, "--write-baseline", target)
+    assert code == 2
+    _one_line_error(err, target)
+    assert snapshot(tmp_path) == before
+
+
+# --- reads that block or never end --------------------------------------------------------
+
+
+def _baseline_cases(tmp: Path) -> dict[str, tuple[Path, str]]:
+    """Baseline files the battery used, and a fragment of the message each must give."""
+    cases: dict[str, tuple[Path, str]] = {}
+    fifo = tmp / "fifo.json"
+    os.mkfifo(fifo)
+    cases["fifo"] = (fifo, "FIFO")
+    cases["dev-zero"] = (Path("/dev/zero"), "device")
+    sparse = tmp / "sparse.json"
+    with open(sparse, "wb") as f:
+        f.truncate(12 * 1024**3)
+    cases["12-GB"] = (sparse, "over the")
+    deep = tmp / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    cases["deep"] = (deep, "nests deeper")
+    digits = tmp / "digits.json"
+    digits.write_text('{"schema": 1' + "0" * 10_000 + "}")
+    cases["huge-integer"] = (digits, "not JSON")
+
+    def verdict(**v: object) -> str:
+        dynamics = {"passed": True, **v}
+        models = {"m": {"verdicts": {"dynamics": dynamics}}}
+        return json.dumps({"schema": 1, "versions": {}, "scenario": {}, "models": models})
+
+    for name, fields, fragment in (
+        ("error-abc", {"error": "abc"}, "not a finite number"),
+        ("error-list", {"error": [1]}, "not a finite number"),
+        ("error-nan", {"error": "NaN-literal"}, "not JSON"),
+        ("coverage-string", {"error": 1e-6, "coverage": "all"}, "coverage"),
+        ("passed-string", {"passed": "yes", "error": 1e-6}, "boolean 'passed'"),
+    ):
+        p = tmp / f"{name}.json"
+        text = verdict(**fields)
+        p.write_text(text.replace('"NaN-literal"', "NaN"))
+        cases[name] = (p, fragment)
+    return cases
+
+
+CASE_NAMES = ("fifo", "dev-zero", "12-GB", "deep", "huge-integer", "error-abc", "error-list",
+              "error-nan", "coverage-string", "passed-string")  # fmt: skip
+
+
+@pytest.mark.parametrize("case", CASE_NAMES)
+def test_an_unusable_baseline_is_refused_before_anything_runs(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], case: str
+) -> None:
+    path, fragment = _baseline_cases(tmp_path)[case]
+    out = tmp_path / "out"
+    code, err = _run_fast(out, capfd, "--baseline", str(path))
+    assert code == 2
+    _one_line_error(err, fragment)
+    assert not out.exists(), "outputs were written before the baseline was checked"
