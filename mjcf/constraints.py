@@ -54,8 +54,10 @@ def mobilities_and_null_vectors(jacs: FloatArray) -> tuple[NDArray[np.intp], Flo
     scale = float(np.max(np.abs(jacs))) if jacs.size else 0.0
     keep = np.max(np.abs(jacs), axis=(0, 2)) > ZERO_ROW_TOL * scale if scale else []
     rows = jacs[:, keep, :]
-    if rows.shape[1] == 0:
-        return np.full(n, nv, dtype=np.intp), np.tile(np.eye(nv)[0], (n, 1))
+    if rows.shape[1] == 0:  # unconstrained: any unit vector (none for a model with no dof)
+        null = np.zeros((n, nv))
+        null[:, :1] = 1.0
+        return np.full(n, nv, dtype=np.intp), null
     _, sigma, vt = np.linalg.svd(rows, full_matrices=True)
     rank = np.sum(sigma > RANK_TOL * sigma[:, :1], axis=1)
     return np.asarray(nv - rank, dtype=np.intp), np.asarray(vt[:, -1, :], dtype=np.float64)

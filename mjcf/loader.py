@@ -21,6 +21,12 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import AssemblyError, ParameterError, SingularityError
+from mjcf.bounded_read import (
+    MAX_MODEL_BYTES,
+    BoundedReadError,
+    check_regular,
+    read_bytes,
+)
 from mjcf.custom_fields import PREFIX, read_metadata
 from mjcf.errors import MetadataError, ModelCompileError, ModelFileError, names_list
 from mjcf.kinds import KINDS, make_chain, parameter_units
@@ -44,12 +50,12 @@ def _check_file(path: Path) -> str:
     """The file's text, after the checks that need no MuJoCo."""
     if not path.exists():
         raise ModelFileError(f"model file {str(path)!r} does not exist; check the path")
-    if not path.is_file():
+    if path.is_dir():
         raise ModelFileError(f"model path {str(path)!r} is not a file (a directory?)")
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ModelFileError(f"cannot read model file {str(path)!r}: {exc}") from exc
+        raw = read_bytes(path, cap=MAX_MODEL_BYTES, what="model file")
+    except BoundedReadError as exc:
+        raise ModelFileError(f"{exc}; give an MJCF model file") from None
     try:
         text = _decode(path, raw)
     except UnicodeDecodeError as exc:
@@ -75,7 +81,37 @@ def _check_file(path: Path) -> str:
             f"model file {str(path)!r} is XML but not MJCF: its root element is <{root.tag}>, "
             f"an MJCF model's is <mujoco> (URDF and other formats are not read)"
         )
+    _check_includes(root, path.parent, seen={os.path.realpath(path)})
     return text
+
+
+# Deepest chain of <include>s followed before MuJoCo reads them (MuJoCo's own limit on a
+# loop is its recursion; real models nest two or three).
+MAX_INCLUDE_DEPTH = 16
+
+
+def _check_includes(root: ET.Element, directory: Path, *, seen: set[str], depth: int = 0) -> None:
+    """ModelFileError if an `<include file>` (followed recursively) names a FIFO, socket
+    or device (MuJoCo's read would block or never end) or an oversized file; missing
+    files, directories and loops are left to MuJoCo's own message."""
+    for element in root.iter("include"):
+        name = element.get("file")
+        if not name or depth >= MAX_INCLUDE_DEPTH:
+            continue
+        target = directory / name
+        try:
+            check_regular(target, cap=MAX_MODEL_BYTES, what="included file")
+        except BoundedReadError as exc:
+            raise ModelFileError(f"{exc}; include MJCF files only") from None
+        real = os.path.realpath(target)
+        if real in seen or not os.path.isfile(real):
+            continue
+        seen.add(real)
+        try:
+            child = ET.fromstring(read_bytes(target, cap=MAX_MODEL_BYTES, what="included file"))
+        except (ET.ParseError, BoundedReadError):
+            continue  # MuJoCo says what is wrong with it
+        _check_includes(child, directory, seen=seen, depth=depth + 1)
 
 
 _DOCTYPE = re.compile(r"<!DOCTYPE", re.IGNORECASE)

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
+from pathlib import Path
 
 # Plain decimal notation, ASCII digits only: an optional sign, digits with an optional
 # fraction (or a bare fraction), an optional exponent. No underscores, blanks, inf, nan.
@@ -70,6 +72,25 @@ def integer(text: str) -> int:
     if not _INTEGER.fullmatch(text):
         raise argparse.ArgumentTypeError(f"must be a whole number like 1 or 20, got {shown(text)}")
     return int(text)
+
+
+# Longest path a file system takes [bytes] (Linux PATH_MAX) and one component of it
+# (NAME_MAX): a longer --out cannot be created, whatever is in it.
+PATH_MAX, NAME_MAX = 4096, 255
+
+
+def output_directory(text: str) -> Path:
+    """An output directory: not empty (which would be the current directory, unasked),
+    and a path the file system can hold; argparse.ArgumentTypeError otherwise."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty directory; give one, e.g. --out logs")
+    raw = os.fsencode(text)
+    if len(raw) >= PATH_MAX or any(len(part) > NAME_MAX for part in raw.split(b"/")):
+        raise argparse.ArgumentTypeError(
+            f"{shown(text)}: a path longer than the file system takes ({PATH_MAX} bytes, "
+            f"{NAME_MAX} per name); choose a shorter one"
+        )
+    return Path(text)
 
 
 def ascii_safe_streams() -> None:

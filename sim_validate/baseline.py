@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from mjcf.atomic import check_output_dir, check_target, write_text
-from sim_validate.bounded_read import BoundedReadError, read_json
+from mjcf.bounded_read import BoundedReadError, read_json
 from sim_validate.errors import BaselineError, UsageError
 
 BASELINE_SCHEMA = 1

@@ -36,6 +36,8 @@ CAP_VARIABLE = "SIM_VALIDATE_MEMORY_CAP_MB"
 # The builder's timestep [s], for a scenario that takes the model's own before any model
 # is read (a sweep's designs are built with it).
 DEFAULT_TIMESTEP = 1e-3
+# Steps counted at most (duration / dt can be infinite): past any cap, and an int.
+STEPS_CEILING = 1e18
 
 
 @dataclass(frozen=True)
@@ -75,7 +77,8 @@ def check_budget(
     `timestep` [s]: the step of a scenario that takes the model's own (timestep None);
     by default the builder's, DEFAULT_TIMESTEP."""
     dt = scenario.timestep if scenario.timestep is not None else timestep or DEFAULT_TIMESTEP
-    steps = round(scenario.duration / dt)
+    # A huge --duration or a subnormal --dt overflows the ratio: it is over any cap anyway.
+    steps = round(min(scenario.duration / dt, STEPS_CEILING))
     memory = BASE_BYTES + held * steps * BYTES_PER_STEP
     cap = memory_cap()
     budget = Budget(steps, held, memory, cap)

@@ -34,6 +34,7 @@ from sim_validate.arguments import (
     bounded,
     finite_float,
     integer,
+    output_directory,
 )
 from sim_validate.cli_new import add_new_parser, parameter_help
 from sim_validate.cli_run import check_command, run_command
@@ -92,7 +93,7 @@ class _Parser(argparse.ArgumentParser):
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out",
-        type=Path,
+        type=output_directory,
         default=Path("logs"),
         metavar="DIR",
         help="output directory for summary.json, NAME.rrd, NAME.png (default: logs)",
@@ -277,6 +278,14 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    if sys.stdout is None or sys.stderr is None:  # started with `>&-` or `2>&-`
+        if sys.stderr is not None:
+            print("sim-validate: error: stdout is closed; redirect it (>/dev/null) instead "
+                  "of closing it", file=sys.stderr)  # fmt: skip
+        return EXIT_USAGE
+    # The command never renders: MuJoCo then imports no OpenGL binding, and a MUJOCO_GL
+    # it does not know (which makes `import mujoco` raise) does not matter.
+    os.environ["MUJOCO_GL"] = "disable"
     ascii_safe_streams()
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -32,8 +32,8 @@ from types import FrameType
 from typing import Any
 
 from mjcf.atomic import remove_stale_temps, stage_bytes, write_text
+from mjcf.bounded_read import BoundedReadError, read_json
 from mjcf.errors import OutputError
-from sim_validate.bounded_read import BoundedReadError, read_json
 from sim_validate.safe_names import output_name
 from sim_validate.scenario import Scenario
 from sim_validate.summary import SCHEMA_VERSION, summary_document, to_json_text
@@ -113,7 +113,7 @@ def earlier_summary(out: Path) -> dict[str, Any] | None:
         raise OutputError(
             f"refusing to replace '{path}': {why}; move it away or choose another --out"
         )
-    return doc
+    return dict(doc)
 
 
 def earlier_names(out: Path) -> list[str]:

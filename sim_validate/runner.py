@@ -45,10 +45,15 @@ from sim_validate.folder import (
 from sim_validate.found import Found
 from sim_validate.lock import folder_lock
 from sim_validate.outputs import OutputWriter, Pending
-from sim_validate.safe_names import distinct_output_names
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject
-from sim_validate.validate import ModelReport, model_name, prepare_file, report_of
+from sim_validate.validate import (
+    ModelReport,
+    model_name,
+    prepare_file,
+    report_of,
+    with_output_names,
+)
 
 # Models whose traces a run holds at once: the one simulating and up to two whose files
 # the workers are writing (a committed model's traces are dropped).
@@ -104,7 +109,7 @@ def run_models(
             for r in refs
         ]
         if out is not None:
-            found = _with_output_names(found)
+            found = with_output_names(found)
         subjects = [(f, s) for f in found for s in f.subjects]
         steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
         check_budget(scenario, held=min(len(subjects), HELD_MODELS), timestep=min(steps or [0]))
@@ -158,18 +163,6 @@ def run_models(
         if writer is not None:
             writer.close(cancel=True)
         raise
-
-
-def _with_output_names(found: Sequence[Found]) -> list[Found]:
-    """`found` with each subject named by its output name: one safe path component,
-    distinct from every other subject's (UsageError before anything is simulated)."""
-    names = iter(distinct_output_names([s.name for f in found for s in f.subjects]))
-    return [
-        dataclasses.replace(
-            f, subjects=[dataclasses.replace(s, name=next(names)) for s in f.subjects]
-        )
-        for f in found
-    ]
 
 
 def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,10 @@ from analytic.chain import Chain
 from mjcf.errors import ModelError
 from sim_validate import pipeline
 from sim_validate.compare import pairing_rule
+from sim_validate.errors import UsageError
 from sim_validate.found import Found, subjects_of_file
 from sim_validate.pipeline import Judgement
+from sim_validate.safe_names import distinct_output_names
 from sim_validate.scenario import Scenario
 from sim_validate.singular import singular_inputs
 from sim_validate.subject import Subject
@@ -145,11 +148,14 @@ def validate_file(
 ) -> list[ModelReport]:
     """Every verdict on every chain of the model file `path`: one report for a model of
     one chain, one per chain found in a model of several (see validate_model)."""
-    scenario = scenario or Scenario()
+    scenario = Scenario() if scenario is None else scenario
+    _check_api_arguments(scenario, chain)
     t0 = time.perf_counter()
     found = prepare_file(
         path, scenario=scenario, name=name, chain=chain, drawing=drawing or out is not None
     )
+    if out is not None:
+        (found,) = with_output_names([found])
     load = time.perf_counter() - t0
     reports = []
     for subject in found.subjects:
@@ -162,6 +168,35 @@ def validate_file(
             report = write_outputs(report, Path(out))
         reports.append(report)
     return reports
+
+
+def _check_api_arguments(scenario: object, chain: object) -> None:
+    """UsageError for arguments of the wrong type, before they fail deep inside."""
+    if not isinstance(scenario, Scenario):
+        raise UsageError(
+            f"scenario must be a sim_validate.Scenario (e.g. Scenario(duration=0.5)), got "
+            f"{type(scenario).__name__} {str(scenario)[:40]!r}"
+        )
+    if chain is not None and not (
+        callable(getattr(chain, "J", None)) and hasattr(chain, "input_range")
+    ):
+        raise UsageError(
+            f"chain must be an analytic chain (e.g. analytic.FourBar(...)), got "
+            f"{type(chain).__name__} {str(chain)[:40]!r}; leave it out to use the chain the "
+            "model's metadata declares"
+        )
+
+
+def with_output_names(found: Sequence[Found]) -> list[Found]:
+    """`found` with each subject named by its output name: one safe path component,
+    distinct from every other subject's (UsageError before anything is simulated)."""
+    names = iter(distinct_output_names([s.name for f in found for s in f.subjects]))
+    return [
+        dataclasses.replace(
+            f, subjects=[dataclasses.replace(s, name=next(names)) for s in f.subjects]
+        )
+        for f in found
+    ]
 
 
 def validate_model(

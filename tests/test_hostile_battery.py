@@ -13,10 +13,11 @@ import json
 import os
 import re
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import FAST, RunCli, run_main, snapshot
+from conftest import CLI, FAST, RunCli, cli_env, run_main, snapshot
 
 from mjcf.atomic import is_temp_name, remove_stale_temps, reserve_temp
 from mjcf.bundled import bundled_path
@@ -51,7 +52,7 @@ HOSTILE_NAMES = (
 def _one_line_error(err: str, *fragments: str) -> None:
     assert "Traceback" not in err, err
     lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("sim-validate: error: "), err
+    assert len(lines) == 1 and re.match(r"sim-validate( \w+)?: error: ", lines[0]), err
     for fragment in fragments:
         assert fragment.lower() in err.lower(), f"missing {fragment!r} in {err!r}"
 
@@ -289,3 +290,85 @@ def test_an_unusable_baseline_is_refused_before_anything_runs(
     assert code == 2
     _one_line_error(err, fragment)
     assert not out.exists(), "outputs were written before the baseline was checked"
+
+
+# --- inputs that block or never end, and tracebacks that are one line now -----------------
+
+
+def _sparse(path: Path, size: int) -> Path:
+    with open(path, "wb") as f:
+        f.truncate(size)
+    return path
+
+
+def _listing(directory: Path) -> dict[str, tuple[int, int, int]]:
+    """Every path under `directory` with its mode, size and modification time, read with
+    lstat only (a snapshot would read a 12 GB file, or block on a FIFO)."""
+    return {
+        str(p.relative_to(directory)): (st.st_mode, st.st_size, st.st_mtime_ns)
+        for p in sorted(directory.rglob("*"))
+        for st in [p.lstat()]
+    }
+
+
+def _files(tmp: Path) -> None:
+    os.mkfifo(tmp / "fifo.xml")
+    (tmp / "includes-fifo.xml").write_text('<mujoco>\n  <include file="fifo.xml"/>\n</mujoco>\n')
+    _sparse(tmp / "huge.xml", 12 * 1024**3)
+    (tmp / "empty-mujoco.xml").write_text("<mujoco/>")
+    (tmp / "no-joints.xml").write_text(
+        '<mujoco><worldbody><body><geom size="1"/></body></worldbody></mujoco>'
+    )
+
+
+# (id, args, stderr fragments); each exits 2 with one line and writes nothing.
+READ_CASES = (
+    ("model-fifo", ("run", "fifo.xml"), ("FIFO",)),
+    ("include-fifo", ("run", "includes-fifo.xml"), ("included file", "FIFO")),
+    ("model-12-GB", ("run", "huge.xml"), ("12,884,901,888 bytes", "over the")),
+    ("empty-mujoco", ("run", "empty-mujoco.xml"), ("no chain",)),
+    ("no-joints", ("run", "no-joints.xml"), ("no chain",)),
+    ("dt-subnormal", ("run", "--dt", "1e-320"), ("over the cap",)),
+    ("duration-1e308", ("run", "--duration", "1e308"), ("over the cap",)),
+    ("sweep-dt-subnormal", ("sweep", "four-bar", "--n", "2", "--dt", "1e-320"), ("over the cap",)),
+    ("out-empty", ("run", "four-bar", "--out", ""), ("--out", "empty")),
+    ("out-5000", ("run", "four-bar", "--out", "a/" * 2500), ("--out", "longer than")),
+    ("annotate-proc", ("annotate", str(HAND), "-o", "/proc/self/x.xml"), ("/proc",)),
+)
+
+
+@pytest.mark.parametrize(("args", "fragments"), [c[1:] for c in READ_CASES],
+                         ids=[c[0] for c in READ_CASES])  # fmt: skip
+def test_reads_are_bounded_and_failures_one_line(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    args: tuple[str, ...], fragments: tuple[str, ...],
+) -> None:  # fmt: skip
+    _files(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    argv = [*args, "--out", "out"] if args[0] == "run" and "--out" not in args else list(args)
+    before = _listing(tmp_path)
+    r = run_main(argv, capfd)
+    assert r.returncode == 2
+    _one_line_error(r.stderr, *fragments)
+    assert _listing(tmp_path) == before
+
+
+def test_a_closed_stdout_and_a_bad_mujoco_gl_are_not_tracebacks(tmp_path: Path) -> None:
+    env = {**cli_env(tmp_path), "MUJOCO_GL": "garbage"}
+    cmd = [*CLI, "run", "four-bar", "--out", "out", *FAST]
+    r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, check=False)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    closed = subprocess.run(
+        [*cmd, "--json"], cwd=tmp_path, env=cli_env(tmp_path), stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True, check=False, preexec_fn=lambda: os.close(1),
+    )  # fmt: skip
+    assert closed.returncode == 2
+    _one_line_error(closed.stderr, "stdout is closed")
+
+
+@pytest.mark.parametrize("kwargs", [{"scenario": "fast"}, {"chain": "four-bar"}], ids=str)
+def test_the_api_names_an_argument_of_the_wrong_type(kwargs: dict[str, str]) -> None:
+    from sim_validate import validate_model
+
+    with pytest.raises(UsageError, match="must be"):
+        validate_model(bundled_path("four-bar"), **kwargs)  # type: ignore[arg-type]

@@ -20,8 +20,9 @@ from typing import Any
 from analytic.errors import SimValidateError
 
 # Caps [bytes]. The largest real inputs: a summary of the four bundled models ~60 kB, the
-# bundled baseline ~10 kB, Menagerie's largest MJCF files ~1 MB; 100x that is room enough.
+# bundled baseline ~10 kB, Menagerie's largest MJCF files ~1 MB; 64x that is room enough.
 MAX_JSON_BYTES = 64 * 1024 * 1024
+MAX_MODEL_BYTES = 64 * 1024 * 1024
 # Nesting of a summary or a baseline: 6 levels are used; json's recursion fails past ~1000.
 MAX_JSON_DEPTH = 64
 
@@ -31,7 +32,7 @@ class BoundedReadError(SimValidateError):
     JSON the suite can read."""
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
     if stat.S_ISDIR(mode):
         return "a directory"
     if stat.S_ISFIFO(mode):
@@ -54,7 +55,7 @@ def read_bytes(path: str | os.PathLike[str], *, cap: int, what: str = "file") ->
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise BoundedReadError(f"cannot read {what} '{p}': it is {_kind(st.st_mode)}")
+            raise BoundedReadError(f"cannot read {what} '{p}': it is {file_kind(st.st_mode)}")
         if st.st_size > cap:
             raise BoundedReadError(
                 f"{what} '{p}' is {st.st_size:,} bytes, over the {cap:,} bytes the suite reads"
@@ -74,6 +75,25 @@ def read_bytes(path: str | os.PathLike[str], *, cap: int, what: str = "file") ->
     if len(data) > cap:  # the file grew while it was read
         raise BoundedReadError(f"{what} '{p}' is over the {cap:,} bytes the suite reads")
     return data
+
+
+def check_regular(path: str | os.PathLike[str], *, cap: int, what: str) -> None:
+    """BoundedReadError if `path` exists and is a FIFO, socket or device, or a regular file
+    over `cap` bytes (for files another library opens: MuJoCo's `<include>`s). A missing
+    path or a directory is left to that library's own message."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return
+    if stat.S_ISDIR(st.st_mode):
+        return
+    p = os.fspath(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise BoundedReadError(f"cannot read {what} '{p}': it is {file_kind(st.st_mode)}")
+    if st.st_size > cap:
+        raise BoundedReadError(
+            f"{what} '{p}' is {st.st_size:,} bytes, over the {cap:,} bytes the suite reads"
+        )
 
 
 def _depth(text: str) -> int:
