@@ -4,27 +4,18 @@
     report = validate_model("mjcf/cylinder_crank.xml")
     assert report.passed, report.explain()
 
-The public names are imported lazily, so that `sim-validate --help` does not pay for
-importing MuJoCo.
+The public names (and `__version__`) are imported lazily: the command's supervisor
+(`sim_validate.supervisor`) is in place within milliseconds of its start, and
+`sim-validate --help` does not pay for importing MuJoCo.
 """
 
 from __future__ import annotations
 
-from sim_validate import startup
-
-if startup.is_command():  # before the imports below: see sim_validate.startup
-    startup.prepare_command()
-
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
-try:
-    __version__ = version("sim-validate")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0+unknown"
-
 if TYPE_CHECKING:
+    __version__: str
     from sim_validate.scenario import Scenario
     from sim_validate.validate import ModelReport, validate_model
     from sim_validate.verdict import Verdict
@@ -39,7 +30,18 @@ _LAZY = {
 __all__ = ["ModelReport", "Scenario", "Verdict", "__version__", "validate_model"]
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sim-validate")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        return _version()
     if name in _LAZY:
         return getattr(import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'sim_validate' has no attribute {name!r}")

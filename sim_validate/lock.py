@@ -18,6 +18,7 @@ import errno
 import fcntl
 import os
 import stat
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -82,9 +83,11 @@ def _open_existing(directory: Path, path: Path) -> int | None:
     return fd
 
 
-def _acquire(directory: Path, path: Path) -> int:
+def _acquire(directory: Path, path: Path, patience: float) -> int:
     """Create the lock file exclusively and lock it; a stale one a killed run left is
-    checked (as `_open_existing`), locked, removed and created afresh."""
+    checked (as `_open_existing`), locked, removed and created afresh. A lock held by
+    another process is waited for up to `patience` seconds."""
+    deadline = time.monotonic() + patience
     while True:
         try:
             fd = os.open(path, _OPEN_FLAGS | os.O_CREAT | os.O_EXCL, 0o644)
@@ -103,6 +106,9 @@ def _acquire(directory: Path, path: Path) -> int:
         except BlockingIOError:
             holder = _holder(fd)
             os.close(fd)
+            if time.monotonic() < deadline:
+                time.sleep(0.01)
+                continue
             raise OutputError(
                 f"output directory '{directory}' is being written by another sim-validate "
                 f"run ({holder}); wait for it to finish or choose another --out"
@@ -118,12 +124,12 @@ def _acquire(directory: Path, path: Path) -> int:
 
 
 @contextlib.contextmanager
-def folder_lock(directory: Path) -> Iterator[Path]:
+def folder_lock(directory: Path, *, patience: float = 0.0) -> Iterator[Path]:
     """Hold the lock of output folder `directory` for the block; OutputError if another
-    run holds it (naming it), or the lock's name is taken by anything the suite did not
-    create, or the lock file cannot be created."""
+    run holds it (naming it) for more than `patience` seconds, or the lock's name is taken
+    by anything the suite did not create, or the lock file cannot be created."""
     path = directory / LOCK_NAME
-    fd = _acquire(directory, path)
+    fd = _acquire(directory, path, patience)
     with contextlib.suppress(OSError):  # the holder's name is a courtesy; the lock is held
         os.write(fd, f"pid {os.getpid()}: {' '.join(_argv())}".encode()[:_HOLDER_MAX])
     try:

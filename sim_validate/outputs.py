@@ -10,16 +10,15 @@ A worker writes each file under a temporary name reserved by the main process
 (`atomic.reserve_temp`); only the main process renames files into place (`runner`), so a
 model's files and the summary that lists them appear together.
 
-Workers end with their parent: each asks the kernel for SIGKILL when the main process
-dies (Linux `PR_SET_PDEATHSIG`), so a killed run leaves no writer behind. A worker that
-dies (killed from outside, out of memory) is noticed within `POLL` seconds and its files
+Workers end with their parent: each watches the main process's sentinel and ends the
+moment it dies (`supervisor.end_with_parent`), so a killed run leaves no writer behind.
+A worker that dies (killed from outside, out of memory) is noticed within `POLL` seconds and its files
 are written in the main process instead.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import os
 import signal
@@ -35,6 +34,7 @@ from typing import Any
 
 from mjcf.atomic import reserve_temp
 from mjcf.errors import OutputError
+from sim_validate.supervisor import end_with_parent
 from sim_validate.trace import Trace
 
 # A file system with less than this free is full for the writers [bytes]: the smallest
@@ -46,7 +46,6 @@ FULL_DISK_PATIENCE = 2.0
 # How often a wait for a worker checks that the worker is still alive [s]: a dead one is
 # then replaced by in-process writing within this time; waits are otherwise idle.
 POLL = 0.1
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _FORK_BLOCKED = {signal.SIGINT, signal.SIGTERM}
 
 
@@ -62,9 +61,7 @@ def _worker_init(parent: int) -> None:
     # rerun logs a failing file sink (a full disk) on stderr by itself; the run reports
     # it in its own words instead (runner), so rerun's logger is off before its import.
     os.environ.setdefault("RUST_LOG", "off")
-    with contextlib.suppress(OSError, AttributeError):
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    end_with_parent()
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(0)
 
@@ -114,15 +111,22 @@ class _Worker:
         # started here too, keeps them blocked (signals go to the main thread).
         old = signal.pthread_sigmask(signal.SIG_BLOCK, _FORK_BLOCKED)
         try:
-            self.pool.submit(int)
+            self._pid = self.pool.submit(os.getpid)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
-    def _processes(self) -> list[Any]:
-        return list((getattr(self.pool, "_processes", None) or {}).values())
+    def _live(self) -> list[Any]:
+        """The worker's process (multiprocessing's public list of this process's live
+        children, matched by the pid the worker reported); [] once it has died."""
+        try:
+            pid = self._pid.result(timeout=FULL_DISK_PATIENCE)
+        except Exception:  # it died (or never started) before it answered
+            return []
+        return [p for p in multiprocessing.active_children() if p.pid == pid]
 
     def alive(self) -> bool:
-        return all(p.is_alive() for p in self._processes())
+        # A worker still starting has not answered yet; one that died first fails the call.
+        return not self._pid.done() or bool(self._live())
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
         try:
@@ -135,11 +139,11 @@ class _Worker:
     def stop(self) -> None:
         """End the worker now: whatever it was writing is abandoned (its temporary files
         are removed by the runner)."""
-        for p in self._processes():
+        for p in self._live():
             with contextlib.suppress(Exception):
                 p.kill()
         self.pool.shutdown(wait=False, cancel_futures=True)
-        for p in self._processes():
+        for p in self._live():
             with contextlib.suppress(Exception):
                 p.join(2.0)
 

@@ -15,7 +15,9 @@ share model sizes, so each chunk is simulated as one `simulate_batch` call per t
 
 from __future__ import annotations
 
+import functools
 import math
+import multiprocessing
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -33,6 +35,7 @@ from sim_validate.designs import Design, check_request, draw_designs
 from sim_validate.errors import SweepError
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject, prepare
+from sim_validate.supervisor import end_with_parent
 from sim_validate.verdict import Verdict
 
 # Designs per chunk: one `simulate_batch` call per timestep and chunk. Large enough to
@@ -238,11 +241,14 @@ def _evaluate_chunk(
 
 
 def _trim_heap() -> None:
-    if _LIBC is not None:
-        _LIBC.malloc_trim(0)
+    libc = _libc()
+    if libc is not None:
+        libc.malloc_trim(0)
 
 
-def _load_libc() -> Any:
+@functools.cache
+def _libc() -> Any:
+    """glibc, for `malloc_trim`, loaded the first time a worker trims (None elsewhere)."""
     import ctypes
     import ctypes.util
     import sys
@@ -255,9 +261,6 @@ def _load_libc() -> Any:
     except (OSError, AttributeError):
         return None
     return libc
-
-
-_LIBC = _load_libc()
 
 
 def run_sweep(
@@ -293,7 +296,8 @@ def run_sweep(
         for c in chunks:
             take(_evaluate_chunk(c, scenario, jobs))
     else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=quiet_mujoco) as pool:
+        before = set(multiprocessing.active_children())
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_pool_worker) as pool:
             # At most 2 chunks in flight per worker: the designs are drawn lazily and
             # results reduced as they arrive, so memory does not grow with n.
             pending: set[Future[list[DesignResult]]] = set()
@@ -309,8 +313,8 @@ def run_sweep(
             except BaseException:
                 # An interrupt does not wait for the chunks in flight (~0.2-1 s each): a
                 # sweep writes nothing, so its workers can simply end.
-                for proc in list((getattr(pool, "_processes", None) or {}).values()):
-                    proc.terminate()
+                for proc in set(multiprocessing.active_children()) - before:
+                    proc.kill()
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
     summary.wall = time.perf_counter() - start
@@ -321,6 +325,12 @@ def _ignore(message: str) -> None:
     """MuJoCo's warnings are not printed: a run that leaves the rails is reported by the
     dynamics verdict (diverged at step k), and the default handler writes to stdout (which
     would corrupt --json) and MUJOCO_LOG.TXT into the current directory."""
+
+
+def _pool_worker() -> None:
+    """A sweep worker: MuJoCo quiet, and ended with the process that started it."""
+    quiet_mujoco()
+    end_with_parent()
 
 
 def quiet_mujoco() -> None:

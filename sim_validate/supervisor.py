@@ -1,0 +1,165 @@
+"""The command's process design: a small supervisor owns the signals and the clean-up, and
+the work runs in a child process.
+
+The work process keeps the default action of SIGINT and SIGTERM: a signal ends it at
+once, wherever it is (inside an import, a C extension, a finaliser), with no exception to
+unwind and nothing for the interpreter to swallow. Its files stay consistent by
+construction (every file is written under a temporary name and renamed into place;
+`sim_validate.folder` keeps the summary true at every instant), so what a killed work
+process leaves is only leftovers, which the supervisor removes (`sim_validate.recovery`)
+before it exits 128 + the signal number. The supervisor's own handlers only record the
+signal and pass it on to the work process, so a second Ctrl-C, or one during the
+clean-up, is handled like the first.
+
+Everything dies together: the work process reads a pipe only the supervisor can write
+(its "lifeline"), and kills itself when that pipe closes (the supervisor is gone,
+SIGKILL included); the work process's own workers watch it the same way
+(`multiprocessing.parent_process().sentinel`, see `sim_validate.outputs`).
+
+The work process tells the supervisor, once the command line is parsed, which folder or
+file it may write (`note`), so the supervisor never parses anything itself.
+
+Light on purpose: imported before anything else of the command, so that the handlers are
+in place within milliseconds of the process start.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import sys
+import threading
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+_HANDLED = (signal.SIGINT, signal.SIGTERM)
+Note = Callable[[dict[str, str]], None]
+INTERRUPTED = "sim-validate: interrupted; outputs of finished models are intact"
+
+
+def _die_with_supervisor(lifeline: int) -> None:
+    """Block until the supervisor's end of the lifeline closes, then end this process."""
+    with contextlib.suppress(OSError):
+        while os.read(lifeline, 1):
+            pass
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _end_with(sentinel: int) -> None:
+    from multiprocessing.connection import wait
+
+    wait([sentinel])
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def end_with_parent() -> None:
+    """In a `multiprocessing` worker: end this process as soon as its parent ends (its
+    sentinel, a pipe only the parent holds open, becomes readable), SIGKILL included."""
+    import multiprocessing
+
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent.sentinel,), daemon=True).start()
+
+
+def _exit_code(exc: SystemExit) -> int:
+    if exc.code is None or isinstance(exc.code, int):
+        return int(exc.code or 0)
+    print(exc.code, file=sys.stderr)
+    return 1
+
+
+def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> None:
+    """The child's side: default signal actions, the lifeline watched, the work run; never
+    returns."""
+    code = 1
+    try:
+        for s in _HANDLED:
+            signal.signal(s, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HANDLED)
+        threading.Thread(target=_die_with_supervisor, args=(lifeline,), daemon=True).start()
+
+        def note(info: dict[str, str]) -> None:
+            os.write(notes, (json.dumps(info) + "\n").encode())
+
+        code = work(note)
+    except SystemExit as exc:
+        code = _exit_code(exc)
+    except BaseException:  # a bug: its traceback, as an unsupervised Python would print it
+        traceback.print_exc()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+
+
+def _read_notes(fd: int) -> list[dict[str, Any]]:
+    """What the work process noted (non-blocking: its own children may hold the pipe)."""
+    os.set_blocking(fd, False)
+    data = b""
+    with contextlib.suppress(BlockingIOError, OSError):
+        while chunk := os.read(fd, 65536):
+            data += chunk
+    found = []
+    for line in data.decode(errors="replace").splitlines():
+        with contextlib.suppress(ValueError):
+            found.append(json.loads(line))
+    return [n for n in found if isinstance(n, dict)]
+
+
+def supervise(
+    work: Callable[[Note], int], *, recover: Callable[[list[dict[str, Any]]], None]
+) -> int:
+    """Run `work(note)` in a child process and return its exit code; if the child dies by a
+    signal, call `recover(notes)` and return 128 + the signal number (printing the
+    interruption)."""
+    received: list[int] = []
+    child: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        received.append(signum)
+        for pid in child:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signum)
+
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _HANDLED)
+    for s in _HANDLED:
+        signal.signal(s, handler)
+    life_r, life_w = os.pipe()
+    notes_r, notes_w = os.pipe()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    pid = os.fork()
+    if pid == 0:
+        os.close(life_w)
+        os.close(notes_r)
+        _work_process(work, life_r, notes_w)
+    os.close(life_r)
+    os.close(notes_w)
+    child.append(pid)
+    signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    return _wait(pid, received, notes_r, recover)
+
+
+def _wait(
+    pid: int,
+    received: list[int],
+    notes: int,
+    recover: Callable[[list[dict[str, Any]]], None],
+) -> int:
+    _, status = os.waitpid(pid, 0)  # retried by Python when a handler interrupts it
+    if os.WIFEXITED(status):
+        return os.WEXITSTATUS(status)
+    signum = os.WTERMSIG(status)
+    with contextlib.suppress(Exception):  # the clean-up is best effort; the next run's too
+        recover(_read_notes(notes))
+    if received or signum in _HANDLED:
+        print(INTERRUPTED, file=sys.stderr)
+        return 128 + (received[0] if received else signum)
+    print(f"sim-validate: error: the run was killed by signal {signum}", file=sys.stderr)
+    return 128 + signum
