@@ -40,6 +40,10 @@ def _recover(notes: list[dict[str, Any]]) -> None:
             recovery.remove_temps_of(Path(n["target"]))
 
 
+def _prepare_recovery() -> None:
+    import_module("sim_validate.recovery")
+
+
 def _work(note: supervisor.Note) -> int:
     commands = import_module("sim_validate.commands")
     return int(commands.main(sys.argv[1:], note=note))
@@ -48,7 +52,7 @@ def _work(note: supervisor.Note) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """The command `argv` (default: this program's arguments, run under the supervisor)."""
     if argv is None:
-        return supervisor.supervise(_work, recover=_recover)
+        return supervisor.supervise(_work, recover=_recover, prepare=_prepare_recovery)
     return int(import_module("sim_validate.commands").main(list(argv)))
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from mjcf.atomic import os_error_hint
 from mjcf.errors import OutputError
+from sim_validate.supervisor import command_pid
 
 LOCK_NAME = ".sim-validate.lock"
 
@@ -131,7 +132,7 @@ def folder_lock(directory: Path, *, patience: float = 0.0) -> Iterator[Path]:
     path = directory / LOCK_NAME
     fd = _acquire(directory, path, patience)
     with contextlib.suppress(OSError):  # the holder's name is a courtesy; the lock is held
-        os.write(fd, f"pid {os.getpid()}: {' '.join(_argv())}".encode()[:_HOLDER_MAX])
+        os.write(fd, f"pid {command_pid()}: {' '.join(_argv())}".encode()[:_HOLDER_MAX])
     try:
         yield path
     finally:

@@ -12,8 +12,8 @@ model's files and the summary that lists them appear together.
 
 Workers end with their parent: each watches the main process's sentinel and ends the
 moment it dies (`supervisor.end_with_parent`), so a killed run leaves no writer behind.
-A worker that dies (killed from outside, out of memory) is noticed within `POLL` seconds and its files
-are written in the main process instead.
+A worker that dies (killed from outside, out of memory) is noticed within `POLL` seconds
+and its files are written in the main process instead.
 """
 
 from __future__ import annotations

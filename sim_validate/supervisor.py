@@ -38,6 +38,13 @@ from typing import Any
 _HANDLED = (signal.SIGINT, signal.SIGTERM)
 Note = Callable[[dict[str, str]], None]
 INTERRUPTED = "sim-validate: interrupted; outputs of finished models are intact"
+_command_pid: list[int] = []  # in the work process: the supervisor's pid
+
+
+def command_pid() -> int:
+    """The process id a user sees for this command: the supervisor's in the work process,
+    else this process's own."""
+    return _command_pid[0] if _command_pid else os.getpid()
 
 
 def _die_with_supervisor(lifeline: int) -> None:
@@ -76,6 +83,7 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
     """The child's side: default signal actions, the lifeline watched, the work run; never
     returns."""
     code = 1
+    _command_pid.append(os.getppid())
     try:
         for s in _HANDLED:
             signal.signal(s, signal.SIG_DFL)
@@ -112,11 +120,15 @@ def _read_notes(fd: int) -> list[dict[str, Any]]:
 
 
 def supervise(
-    work: Callable[[Note], int], *, recover: Callable[[list[dict[str, Any]]], None]
+    work: Callable[[Note], int],
+    *,
+    recover: Callable[[list[dict[str, Any]]], None],
+    prepare: Callable[[], None] = lambda: None,
 ) -> int:
     """Run `work(note)` in a child process and return its exit code; if the child dies by a
     signal, call `recover(notes)` and return 128 + the signal number (printing the
-    interruption)."""
+    interruption). `prepare()` runs here while the child works (importing what `recover`
+    needs, so that the clean-up takes milliseconds)."""
     received: list[int] = []
     child: list[int] = []
 
@@ -143,6 +155,8 @@ def supervise(
     os.close(notes_w)
     child.append(pid)
     signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    with contextlib.suppress(Exception):
+        prepare()
     return _wait(pid, received, notes_r, recover)
 
 

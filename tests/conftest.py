@@ -309,6 +309,17 @@ def read_recording(path: str | os.PathLike[str]) -> dict[str, dict[str, list[obj
 POLL = 0.005
 
 
+def workers(pid: int) -> list[int]:
+    """The worker processes of the command `pid`: the children of its work process (the
+    command's supervisor has one child, the work process; sim_validate.supervisor)."""
+    return [w for c in children(pid) for w in children(c)]
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below `pid`: its work process and the workers."""
+    return [*children(pid), *workers(pid)]
+
+
 def children(pid: int) -> list[int]:
     """Process ids whose parent is `pid` (read from /proc; Linux)."""
     found = []

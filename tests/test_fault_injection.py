@@ -33,16 +33,17 @@ from conftest import (
     CheckOutputs,
     RunCli,
     alive,
-    children,
     complete_models,
+    descendants,
     popen_cli,
+    workers,
 )
 
 ROUNDS = 20  # strikes that land while the run is alive
 MODELS = ("four-bar", "slider-crank", "cylinder-crank")
 SCENARIO = ("--duration", "0.5")
 # A run of MODELS takes ~1.5-2.5 s here (process start, checks, simulation, outputs):
-# strikes fall anywhere from the first line of the suite (sim_validate.startup) to the
+# strikes fall anywhere from the first line of the suite (sim_validate.supervisor) to the
 # last rename. Not earlier: Python's own start-up (the first ~20-40 ms, before any line
 # of the suite runs) prints a KeyboardInterrupt traceback of its own.
 STRIKE_WINDOW = (0.1, 2.0)  # [s]
@@ -57,9 +58,9 @@ def _strike(proc: subprocess.Popen[str], how: str) -> str:
     """Deliver the fault; returns what was actually done (a worker strike before the
     workers exist falls back to killing the main process)."""
     if how == "worker-SIGKILL":
-        workers = children(proc.pid)
-        if workers:
-            os.kill(random.choice(workers), signal.SIGKILL)
+        pids = workers(proc.pid)
+        if pids:
+            os.kill(random.choice(pids), signal.SIGKILL)
             return how
         how = "main-SIGKILL"
     signum = {"main-SIGKILL": signal.SIGKILL, "main-SIGTERM": signal.SIGTERM}.get(
@@ -111,7 +112,7 @@ def test_runs_killed_at_random_points(
             tally["finished-first"] = tally.get("finished-first", 0) + 1
             assert proc.returncode in COMPLETED, where
             continue
-        workers = children(proc.pid)
+        below = descendants(proc.pid)
         done = _strike(proc, how)
         t0 = time.monotonic()
         try:
@@ -127,9 +128,9 @@ def test_runs_killed_at_random_points(
             assert proc.returncode in COMPLETED, f"{where}: {err}"
         elif done == "main-SIGKILL":
             deadline = time.monotonic() + HONOURED_WITHIN
-            while any(alive(w) for w in workers) and time.monotonic() < deadline:
+            while any(alive(w) for w in below) and time.monotonic() < deadline:
                 time.sleep(0.01)
-            assert not any(alive(w) for w in workers), f"{where}: workers outlived the run"
+            assert not any(alive(w) for w in below), f"{where}: workers outlived the run"
         else:
             # A signal may land after the run has finished its work (exit 0 / 1), or in the
             # first ~20 ms, while Python itself starts and before the CLI's first line

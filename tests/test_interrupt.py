@@ -27,11 +27,12 @@ from conftest import (
     RunCli,
     alive,
     bundled_names,
-    children,
     complete_models,
+    descendants,
     popen_cli,
     summary_names,
     wait_until,
+    workers,
 )
 
 from mjcf.atomic import reserve_temp
@@ -202,14 +203,14 @@ def test_killed_run_takes_its_workers_with_it_and_the_next_run_cleans_up(
     args, names = _models(tmp_path)
     proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path)
     wait_until(lambda: bool(summary_names(out)), proc, "the first model listed")
-    workers = children(proc.pid)
-    assert len(workers) == 2, workers
+    assert len(workers(proc.pid)) == 2, descendants(proc.pid)
+    below = descendants(proc.pid)
     proc.kill()
     proc.communicate()
     deadline = time.monotonic() + HONOURED_WITHIN
-    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+    while any(alive(w) for w in below) and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert not any(alive(w) for w in workers), "the workers outlived their killed parent"
+    assert not any(alive(w) for w in below), "the workers outlived their killed parent"
     _consistent(out, check_outputs(out, killed=True), names)
 
     r = run_cli("run", "four-bar", "--out", out, *FAST, cwd=tmp_path)
@@ -228,10 +229,10 @@ def test_a_killed_worker_is_replaced_and_the_run_completes(
     args, names = _models(tmp_path)
     out = tmp_path / "out"
     proc = popen_cli(["run", *args, "--out", out, *DURATION], cwd=tmp_path)
-    wait_until(lambda: len(children(proc.pid)) == 2, proc, "the workers")
-    workers = sorted(children(proc.pid))  # the recording worker is forked first
-    assert len(workers) == 2, workers
-    for pid in workers[:1] if which == "recording" else workers:
+    wait_until(lambda: len(workers(proc.pid)) == 2, proc, "the workers")
+    pids = sorted(workers(proc.pid))  # the recording worker is forked first
+    assert len(pids) == 2, pids
+    for pid in pids[:1] if which == "recording" else pids:
         os.kill(pid, signal.SIGKILL)
     try:
         _, err = proc.communicate(timeout=120)
@@ -291,12 +292,12 @@ SWEEP_HONOURED_WITHIN = 3.0  # [s]
 @pytest.mark.slow
 def test_sigterm_ends_a_sweep_and_its_workers(tmp_path: Path) -> None:
     proc = popen_cli(["sweep", "cylinder-crank", "--n", "400", "--seed", "1"], cwd=tmp_path)
-    wait_until(lambda: len(children(proc.pid)) >= 2, proc, "the sweep's workers")
+    wait_until(lambda: len(workers(proc.pid)) >= 2, proc, "the sweep's workers")
     time.sleep(1.0)
-    workers = children(proc.pid)
+    below = descendants(proc.pid)
     err, took = _stop(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert "Traceback" not in err, err
     assert took < SWEEP_HONOURED_WITHIN, f"the sweep took {took:.2f} s to stop"
-    assert not any(alive(w) for w in workers), "the sweep's workers outlived it"
+    assert not any(alive(w) for w in below), "the sweep's workers outlived it"
     assert not [p for p in tmp_path.iterdir() if p.name != "xdg"], "a sweep writes nothing"
