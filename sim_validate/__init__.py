@@ -11,10 +11,10 @@ The public names (and `__version__`) are imported lazily: the command's supervis
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
-
+TYPE_CHECKING = False  # typing itself is not imported: see the docstring
 if TYPE_CHECKING:
+    from typing import Any
+
     __version__: str
     from sim_validate.scenario import Scenario
     from sim_validate.validate import ModelReport, validate_model
@@ -40,6 +40,8 @@ def _version() -> str:
 
 
 def __getattr__(name: str) -> Any:
+    from importlib import import_module
+
     if name == "__version__":
         return _version()
     if name in _LAZY:

@@ -9,15 +9,17 @@ The commands themselves, their parser and exit codes are `sim_validate.commands`
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Sequence
 from importlib import import_module
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 from sim_validate import supervisor
 
+TYPE_CHECKING = False  # typing and pathlib are imported after the supervisor is in place
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
     from sim_validate.commands import DEFAULT_SEED, build_parser, parameter_help
 
 __all__ = ["DEFAULT_SEED", "build_parser", "main", "parameter_help"]
@@ -31,6 +33,8 @@ def __getattr__(name: str) -> Any:  # build_parser, parameter_help, DEFAULT_SEED
 
 def _recover(notes: list[dict[str, Any]]) -> None:
     """After the work process died by a signal: remove what it left (sim_validate.recovery)."""
+    from pathlib import Path
+
     from sim_validate import recovery
 
     for n in notes:
@@ -52,7 +56,13 @@ def _work(note: supervisor.Note) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """The command `argv` (default: this program's arguments, run under the supervisor)."""
     if argv is None:
-        return supervisor.supervise(_work, recover=_recover, prepare=_prepare_recovery)
+        code = supervisor.supervise(_work, recover=_recover, prepare=_prepare_recovery)
+        # Ended here, with the code chosen: CPython otherwise kills itself with SIGINT at
+        # exit (exit -2) when a Ctrl-C, though handled, landed inside a C extension's
+        # import in this process (measured: 2 of 12 double Ctrl-C trials).
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        os._exit(code)
     return int(import_module("sim_validate.commands").main(list(argv)))
 
 

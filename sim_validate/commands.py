@@ -21,7 +21,7 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from analytic.errors import SimValidateError
 from mjcf.kinds import KINDS
@@ -37,7 +37,9 @@ from sim_validate.arguments import (
 from sim_validate.cli_new import add_new_parser, parameter_help
 from sim_validate.cli_run import check_command, run_command
 from sim_validate.scenario import Scenario
-from sim_validate.supervisor import Note
+
+if TYPE_CHECKING:
+    from sim_validate.supervisor import Note
 
 __all__ = ["build_parser", "main", "parameter_help"]
 

@@ -26,17 +26,18 @@ in place within milliseconds of the process start.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import sys
-import threading
-import traceback
-from collections.abc import Callable
-from typing import Any
+
+TYPE_CHECKING = False  # nothing else is imported before the handlers are in place
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import Any
+
+    Note = Callable[[dict[str, str]], None]
 
 _HANDLED = (signal.SIGINT, signal.SIGTERM)
-Note = Callable[[dict[str, str]], None]
 INTERRUPTED = "sim-validate: interrupted; outputs of finished models are intact"
 _command_pid: list[int] = []  # in the work process: the supervisor's pid
 
@@ -49,9 +50,11 @@ def command_pid() -> int:
 
 def _die_with_supervisor(lifeline: int) -> None:
     """Block until the supervisor's end of the lifeline closes, then end this process."""
-    with contextlib.suppress(OSError):
+    try:
         while os.read(lifeline, 1):
             pass
+    except OSError:
+        pass
     os.kill(os.getpid(), signal.SIGKILL)
 
 
@@ -66,6 +69,7 @@ def end_with_parent() -> None:
     """In a `multiprocessing` worker: end this process as soon as its parent ends (its
     sentinel, a pipe only the parent holds open, becomes readable), SIGKILL included."""
     import multiprocessing
+    import threading
 
     parent = multiprocessing.parent_process()
     if parent is not None:
@@ -82,6 +86,10 @@ def _exit_code(exc: SystemExit) -> int:
 def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> None:
     """The child's side: default signal actions, the lifeline watched, the work run; never
     returns."""
+    import json
+    import threading
+    import traceback
+
     code = 1
     _command_pid.append(os.getppid())
     try:
@@ -99,23 +107,33 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
     except BaseException:  # a bug: its traceback, as an unsupervised Python would print it
         traceback.print_exc()
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(Exception):
-                stream.flush()
+        _flush()
         os._exit(code)
+
+
+def _flush() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed or broken stream
+            stream.flush()
 
 
 def _read_notes(fd: int) -> list[dict[str, Any]]:
     """What the work process noted (non-blocking: its own children may hold the pipe)."""
+    import json
+
     os.set_blocking(fd, False)
     data = b""
-    with contextlib.suppress(BlockingIOError, OSError):
+    try:
         while chunk := os.read(fd, 65536):
             data += chunk
+    except OSError:  # BlockingIOError: nothing more
+        pass
     found = []
     for line in data.decode(errors="replace").splitlines():
-        with contextlib.suppress(ValueError):
+        try:
             found.append(json.loads(line))
+        except ValueError:
+            continue
     return [n for n in found if isinstance(n, dict)]
 
 
@@ -143,9 +161,7 @@ def supervise(
         signal.signal(s, handler)
     life_r, life_w = os.pipe()
     notes_r, notes_w = os.pipe()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
+    _flush()
     pid = os.fork()
     if pid == 0:
         os.close(life_w)
@@ -155,7 +171,7 @@ def supervise(
     os.close(notes_w)
     child.append(pid)
     signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-    with contextlib.suppress(Exception):
+    with contextlib.suppress(Exception):  # a head start for the clean-up only
         prepare()
     return _wait(pid, received, notes_r, recover)
 
@@ -170,7 +186,7 @@ def _wait(
     if os.WIFEXITED(status):
         return os.WEXITSTATUS(status)
     signum = os.WTERMSIG(status)
-    with contextlib.suppress(Exception):  # the clean-up is best effort; the next run's too
+    with contextlib.suppress(Exception):  # best effort: the next run's clean-up is the same
         recover(_read_notes(notes))
     if received or signum in _HANDLED:
         print(INTERRUPTED, file=sys.stderr)
