@@ -18,19 +18,32 @@ from dataclasses import dataclass
 from sim_validate.errors import UsageError
 from sim_validate.scenario import Scenario
 
-# Peak resident memory per simulated step at the scenario's dt, per model held [bytes]
-# (the dt/2 repeat, the dead-centre run and the traces handed to the output workers are
-# all in it). Measured with /usr/bin/time (max RSS) on `run`, MuJoCo 4.0.1: one model
-# (cylinder-crank) 137 MB at --duration 20, 280 MB at --duration 150: 1.10 kB per step;
-# all four bundled models 154 MB and 514 MB: 2.77 kB per step, i.e. ~2.5 models held at
-# once (the runner counts 3). Rounded up.
-BYTES_PER_STEP = 1_200
-# Memory of the process before any trajectory: interpreter, numpy, MuJoCo, the models
-# [bytes]; 137 MB - 20,000 steps x 1.1 kB = 115 MB measured, rounded up.
+# The estimate counts every process of the command (sim_validate.supervisor): the
+# supervisor, the work process, and its workers (two output writers for `run` and `check`,
+# the pool of a sweep). Measured as the sum over the process tree of each process's peak
+# resident memory (VmHWM, sampled every 20 ms), MuJoCo 4.0.1, rerun 0.41, this machine:
+# `run cylinder-crank --duration 50 / 150` (50,000 / 150,000 steps at 1 ms): supervisor
+# 33 / 33 MB, work process 155 / 315 MB, recording writer 169 / 232 MB, plot writer
+# 121 / 183 MB, in all 478 / 763 MB; `sweep cylinder-crank --n 24 --duration 2 / 20`:
+# 33 + 61 + 81 + 80 = 255 MB and 33 + 61 + 185 + 189 = 468 MB.
+# Peak resident memory per simulated step at the scenario's dt, per model held [bytes]:
+# the work process grew 1.60 kB per step (the dt/2 repeat, the dead-centre run and the
+# traces handed to the writers are all in it); the two writers together 1.25 kB per step
+# of the model they write, counted as one more model held. Rounded up.
+BYTES_PER_STEP = 1_700
+# The work process before any trajectory: interpreter, numpy, MuJoCo, the models [bytes]
+# (75 MB measured by extrapolating the figures above to no step; 61 MB in a sweep).
 BASE_BYTES = 120_000_000
+# The supervisor (33 MB measured: it imports numpy for its clean-up), rounded up.
+SUPERVISOR_BYTES = 40_000_000
+# Each worker process before any trajectory [bytes]: output writers 137 and 90 MB
+# (rerun, matplotlib), sweep workers ~80 MB (the figures above, extrapolated to no step).
+WORKER_BYTES = 140_000_000
+# Output writers of a run that writes its folder (sim_validate.outputs).
+OUTPUT_WRITERS = 2
 # Default cap on the estimated peak memory of one command [MB]: an eighth of this 24 GB
-# machine's memory, ~7x what a default run needs; room for --duration ~250 at 1 ms
-# with several models, ~750 with one.
+# machine's memory, ~2.5x what a default run of the four bundled models needs; room for
+# --duration ~90 at 1 ms with several models, ~185 with one.
 DEFAULT_MEMORY_CAP_MB = 1024
 CAP_VARIABLE = "SIM_VALIDATE_MEMORY_CAP_MB"
 # The builder's timestep [s], for a scenario that takes the model's own before any model
@@ -47,6 +60,7 @@ class Budget:
 
     steps: int
     held: int
+    processes: int  # workers beside the work process
     memory: int
     cap: int
 
@@ -69,21 +83,35 @@ def memory_cap() -> int:
     return int(mb * 1_000_000)
 
 
+def estimate(steps: int, *, held: int, processes: int) -> int:
+    """Peak memory of the whole command [bytes]: the supervisor, the work process holding
+    `held` models' trajectories of `steps` steps, and `processes` workers."""
+    fixed = SUPERVISOR_BYTES + BASE_BYTES + processes * WORKER_BYTES
+    return fixed + held * steps * BYTES_PER_STEP
+
+
 def check_budget(
-    scenario: Scenario, *, held: int = 1, what: str = "model", timestep: float | None = None
+    scenario: Scenario,
+    *,
+    held: int = 1,
+    what: str = "model",
+    timestep: float | None = None,
+    processes: int = 0,
 ) -> Budget:
     """The budget of simulating `scenario` with `held` models' trajectories in memory at
-    once; UsageError (exit 2) naming the steps, the estimate and the cap when it is over.
+    once and `processes` worker processes beside the work process (`estimate`);
+    UsageError (exit 2) naming the steps, the estimate and the cap when it is over.
     `timestep` [s]: the step of a scenario that takes the model's own (timestep None);
     by default the builder's, DEFAULT_TIMESTEP."""
     dt = scenario.timestep if scenario.timestep is not None else timestep or DEFAULT_TIMESTEP
     # A huge --duration or a subnormal --dt overflows the ratio: it is over any cap anyway.
     steps = round(min(scenario.duration / dt, STEPS_CEILING))
-    memory = BASE_BYTES + held * steps * BYTES_PER_STEP
+    memory = estimate(steps, held=held, processes=processes)
     cap = memory_cap()
-    budget = Budget(steps, held, memory, cap)
+    budget = Budget(steps, held, processes, memory, cap)
     if memory > cap:
-        most = max(0, (cap - BASE_BYTES) // (held * BYTES_PER_STEP))
+        fixed = estimate(0, held=held, processes=processes)
+        most = max(0, (cap - fixed) // (held * BYTES_PER_STEP))
         raise UsageError(
             f"--duration {scenario.duration:g} s at --dt {dt:g} s is "
             f"{steps:,} steps per {what} (and again at dt/2), {held} {what}(s) held at once: "

@@ -31,7 +31,7 @@ from mjcf.atomic import (
 )
 from mjcf.bundled import BUNDLED, bundled_path
 from sim_validate import pipeline
-from sim_validate.budget import check_budget
+from sim_validate.budget import OUTPUT_WRITERS, check_budget
 from sim_validate.errors import UsageError
 from sim_validate.folder import (
     SUMMARY,
@@ -112,7 +112,12 @@ def run_models(
             found = with_output_names(found)
         subjects = [(f, s) for f in found for s in f.subjects]
         steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
-        check_budget(scenario, held=min(len(subjects), HELD_MODELS), timestep=min(steps or [0]))
+        check_budget(
+            scenario,
+            held=min(len(subjects), HELD_MODELS) + (out is not None),  # + the writers' copy
+            processes=OUTPUT_WRITERS if out is not None else 0,
+            timestep=min(steps or [0]),
+        )
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write

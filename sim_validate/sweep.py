@@ -376,7 +376,8 @@ def command(args: Any) -> int:
 
     scenario = Scenario(duration=args.duration, timestep=args.dt)
     check_request(args.kind, args.n)
-    check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design")  # before any array
+    pool = args.jobs if args.executor == "processes" and args.jobs > 1 else 0
+    check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design", processes=pool)
     quiet_mujoco()
     bar: Any = None
     if not args.json and sys.stdout.isatty() and sys.stderr.isatty():

@@ -46,7 +46,9 @@ DURATION = ("--duration", "4.0")
 # Measured here: 0.1-0.4 s, process teardown included.
 HONOURED_WITHIN = 1.0
 # A single trajectory of 300,000 steps (~1-1.5 s of stepping per run, in chunks).
-LONG = ("--duration", "300")
+# Long enough to still be simulating when the test acts, inside the memory budget
+# (sim_validate.budget: ~950 MB estimated for one model at 150 s, under the 1,024 MB cap).
+LONG = ("--duration", "150")
 
 
 def _models(tmp_path: Path) -> tuple[list[str | Path], tuple[str, ...]]:
