@@ -96,7 +96,13 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
         for s in _HANDLED:
             signal.signal(s, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _HANDLED)
-        threading.Thread(target=_die_with_supervisor, args=(lifeline,), daemon=True).start()
+        try:
+            threading.Thread(target=_die_with_supervisor, args=(lifeline,), daemon=True).start()
+        except RuntimeError as exc:  # a thread limit (ulimit): nothing has been written yet
+            print(f"sim-validate: error: cannot start a thread ({exc}); raise the limit "
+                  "(ulimit -u, ulimit -v)", file=sys.stderr)  # fmt: skip
+            code = 3
+            return
 
         def note(info: dict[str, str]) -> None:
             os.write(notes, (json.dumps(info) + "\n").encode())
@@ -162,7 +168,12 @@ def supervise(
     life_r, life_w = os.pipe()
     notes_r, notes_w = os.pipe()
     _flush()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError as exc:  # a process limit (ulimit -u) or no memory: nothing written yet
+        print(f"sim-validate: error: cannot start the work process ({exc.strerror}); raise "
+              "the limit (ulimit -u, ulimit -v)", file=sys.stderr)  # fmt: skip
+        return 3
     if pid == 0:
         os.close(life_w)
         os.close(notes_r)
