@@ -36,14 +36,9 @@ from mjcf.bounded_read import BoundedReadError, read_json
 from mjcf.errors import OutputError
 from sim_validate.safe_names import output_name
 from sim_validate.scenario import Scenario
-from sim_validate.summary import SCHEMA_VERSION, summary_document, to_json_text
+from sim_validate.summary import summary_document, to_json_text
+from sim_validate.summary_file import MAX_SUMMARY_BYTES, OUTPUT_SUFFIXES, SUMMARY, is_own_summary
 from sim_validate.validate import ModelReport
-
-SUMMARY = "summary.json"
-# Largest summary read back [bytes]: one of the four bundled models is ~60 kB; a run of
-# hundreds of models stays far below it.
-MAX_SUMMARY_BYTES = 64 * 1024 * 1024
-OUTPUT_SUFFIXES = (".rrd", ".png")
 
 
 def document(
@@ -78,18 +73,6 @@ def _safe_name(name: object) -> str | None:
     return name if isinstance(name, str) and name and output_name(name) == name else None
 
 
-def _is_own_summary(doc: Any) -> bool:
-    """Whether `doc` is a summary the suite wrote: its schema, and its marker (the suite's
-    version under `versions`), with a list of models."""
-    return (
-        isinstance(doc, dict)
-        and doc.get("schema") == SCHEMA_VERSION
-        and isinstance(doc.get("versions"), dict)
-        and isinstance(doc["versions"].get("sim_validate"), str)
-        and isinstance(doc.get("models"), list)
-    )
-
-
 def earlier_summary(out: Path) -> dict[str, Any] | None:
     """The folder's current summary (None if there is none); OutputError if a file of
     that name is not a summary the suite wrote (it is then left as it is, and so is every
@@ -109,7 +92,7 @@ def earlier_summary(out: Path) -> dict[str, Any] | None:
         doc, why = None, str(exc)
     else:
         why = "it is not a summary sim-validate wrote"
-    if not _is_own_summary(doc):
+    if not is_own_summary(doc):
         raise OutputError(
             f"refusing to replace '{path}': {why}; move it away or choose another --out"
         )

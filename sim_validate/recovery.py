@@ -27,12 +27,8 @@ from mjcf.bounded_read import BoundedReadError, read_json
 from mjcf.errors import OutputError
 from sim_validate.lock import folder_lock
 from sim_validate.safe_names import output_name
+from sim_validate.summary_file import MAX_SUMMARY_BYTES, OUTPUT_SUFFIXES, SUMMARY, is_own_summary
 
-SUMMARY = "summary.json"
-OUTPUT_SUFFIXES = (".rrd", ".png")
-# Largest summary read back [bytes]: one of the four bundled models is ~60 kB; a run of
-# hundreds of models stays far below it.
-MAX_SUMMARY_BYTES = 64 * 1024 * 1024
 # How long recovery waits for the killed run's output workers to end and drop the lock
 # they share with it [s]: each ends within milliseconds of its parent (outputs.py).
 LOCK_PATIENCE = 0.5
@@ -46,8 +42,7 @@ def _summary(out: Path) -> dict[str, Any] | None:
         doc = read_json(path, cap=MAX_SUMMARY_BYTES, what="summary")
     except (OSError, BoundedReadError):
         return None
-    own = isinstance(doc, dict) and isinstance(doc.get("models"), list)
-    return doc if own and isinstance(doc.get("versions"), dict) else None
+    return dict(doc) if is_own_summary(doc) else None
 
 
 def _finished(doc: dict[str, Any]) -> dict[str, Any]:
@@ -58,7 +53,7 @@ def _finished(doc: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def remove_unlisted(out: Path, names: list[object], listed: set[str]) -> None:
+def _remove_unlisted(out: Path, names: list[object], listed: set[str]) -> None:
     """Remove OUT/NAME.rrd and .png (regular files only) of each output name in `names`
     that the summary does not list."""
     for name in names:
@@ -85,7 +80,7 @@ def recover_folder(out: Path) -> None:
                 return
             listed = {m.get("name") for m in doc["models"] if isinstance(m, dict)}
             unfinished = doc["unfinished"] if isinstance(doc["unfinished"], list) else []
-            remove_unlisted(out, unfinished, {n for n in listed if isinstance(n, str)})
+            _remove_unlisted(out, unfinished, {n for n in listed if isinstance(n, str)})
             write_text(out / SUMMARY, json.dumps(_finished(doc), indent=2) + "\n")
     except OutputError:
         return  # another run holds the folder (it cleans up), or the lock is not ours

@@ -34,7 +34,6 @@ from sim_validate import pipeline
 from sim_validate.budget import OUTPUT_WRITERS, check_budget
 from sim_validate.errors import UsageError
 from sim_validate.folder import (
-    SUMMARY,
     earlier_summary,
     remove_outputs,
     signals_deferred,
@@ -47,6 +46,7 @@ from sim_validate.lock import folder_lock
 from sim_validate.outputs import OutputWriter, Pending
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject
+from sim_validate.summary_file import SUMMARY
 from sim_validate.validate import (
     ModelReport,
     model_name,
@@ -104,20 +104,7 @@ def run_models(
     budget is checked first and every model read once and checked (prepare_file), so a
     bad input writes nothing at all; a model of several chains gives a report per chain."""
     try:
-        found = [
-            prepare_file(r.path, scenario=scenario, name=r.name, drawing=out is not None)
-            for r in refs
-        ]
-        if out is not None:
-            found = with_output_names(found)
-        subjects = [(f, s) for f in found for s in f.subjects]
-        steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
-        check_budget(
-            scenario,
-            held=min(len(subjects), HELD_MODELS) + (out is not None),  # + the writers' copy
-            processes=OUTPUT_WRITERS if out is not None else 0,
-            timestep=min(steps or [0]),
-        )
+        subjects = _prepared(refs, scenario=scenario, writing=out is not None)
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write
@@ -168,6 +155,26 @@ def run_models(
         if writer is not None:
             writer.close(cancel=True)
         raise
+
+
+def _prepared(
+    refs: Sequence[ModelRef], *, scenario: Scenario, writing: bool
+) -> list[tuple[Found, Subject]]:
+    """Every model read once and checked, each subject named by its output name when the
+    run writes, and the budget of the whole run checked: a bad input raises here, before
+    anything is written."""
+    found = [prepare_file(r.path, scenario=scenario, name=r.name, drawing=writing) for r in refs]
+    if writing:
+        found = with_output_names(found)
+    subjects = [(f, s) for f in found for s in f.subjects]
+    steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
+    check_budget(
+        scenario,
+        held=min(len(subjects), HELD_MODELS) + writing,  # + the writers' copy of one
+        processes=OUTPUT_WRITERS if writing else 0,
+        timestep=min(steps or [0]),
+    )
+    return subjects
 
 
 def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:

@@ -19,9 +19,8 @@ import numpy as np
 from mjcf.atomic import write_text
 from sim_validate import __version__
 from sim_validate.scenario import Scenario
+from sim_validate.summary_file import SCHEMA_VERSION
 from sim_validate.validate import ModelReport
-
-SCHEMA_VERSION = 1
 
 
 def summary_document(reports: Sequence[ModelReport], scenario: Scenario) -> dict[str, Any]:
