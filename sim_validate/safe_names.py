@@ -2,10 +2,11 @@
 
 Names come from the models (a file's stem, a body's name: `x/../../sentinel/pwn`, `bo/om`,
 `.hidden`, 300 characters), and each names a model's `NAME.rrd` and `NAME.png` in the
-output folder. `output_name` keeps letters, digits, `-`, `_`, `+` and inner dots, turns
-anything else into `_`, drops leading dots (a hidden file would escape clean-up and
-listing) and cuts a long name to `MAX_NAME` characters with a hash of the whole, so the
-file and its temporary name fit NAME_MAX (255 bytes). `distinct_output_names` refuses
+output folder. `output_name` keeps letters and digits (any script: `kurbel-é`), `-`, `_`, `+` and
+inner dots, turns anything else (`/`, blanks, control and format characters, symbols)
+into `_`, drops leading dots (a hidden file would escape clean-up and listing) and cuts a
+long name to `MAX_NAME` bytes of UTF-8 with a hash of the whole, so the file and its
+temporary name fit NAME_MAX (255 bytes). `distinct_output_names` refuses
 (UsageError, exit 2, before anything is simulated) two subjects that would share a file.
 """
 
@@ -18,22 +19,28 @@ from collections.abc import Sequence
 from sim_validate.arguments import shown
 from sim_validate.errors import UsageError
 
-# Longest output name [characters]: with ".rrd" and the temporary-name marker of
-# mjcf.atomic (~30 bytes) a name of 100 ASCII characters stays far inside NAME_MAX.
+# Longest output name [bytes of UTF-8]: with ".rrd" and the temporary-name marker of
+# mjcf.atomic (~30 bytes) a name of 100 bytes stays far inside NAME_MAX.
 MAX_NAME = 100
-_UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
+_KEPT = "._+-"
 _HASH_DIGITS = 8
+
+
+def _size(text: str) -> int:
+    return len(text.encode("utf-8", "surrogatepass"))
 
 
 def output_name(name: str) -> str:
     """`name` as one path component that names a visible file (see the module docstring)."""
-    safe = _UNSAFE.sub("_", name).lstrip(".")
+    safe = "".join(c if c.isalnum() or c in _KEPT else "_" for c in name).lstrip(".")
     safe = re.sub(r"\.{2,}", "_", safe)  # no "..", and no name that is dots only
     if not safe:
         safe = "model"
-    if len(safe) > MAX_NAME:
+    if _size(safe) > MAX_NAME:
         digest = hashlib.blake2b(name.encode("utf-8", "surrogatepass"), digest_size=4)
-        safe = f"{safe[: MAX_NAME - _HASH_DIGITS - 1]}-{digest.hexdigest()}"
+        while _size(safe) > MAX_NAME - _HASH_DIGITS - 1:
+            safe = safe[:-1]
+        safe = f"{safe}-{digest.hexdigest()}"
     return safe
 
 

@@ -46,6 +46,8 @@ HOSTILE_NAMES = (
     "tab\tnew\nline",
     "\x1b[31mred",
     "",
+    "é" * 300,
+    "right\u202eleft",
 )
 
 
@@ -64,8 +66,8 @@ def _one_line_error(err: str, *fragments: str) -> None:
 def test_an_output_name_is_one_visible_path_component(name: str) -> None:
     safe = output_name(name)
     assert safe and "/" not in safe and "\0" not in safe and ".." not in safe
-    assert not safe.startswith(".") and len(safe) <= MAX_NAME
-    assert re.fullmatch(r"[A-Za-z0-9._+-]+", safe), safe
+    assert not safe.startswith(".") and len(safe.encode()) <= MAX_NAME
+    assert all(c.isalnum() or c in "._+-" for c in safe), safe
     assert output_name(safe) == safe  # a summary's names read back are output names
 
 
