@@ -23,9 +23,10 @@ SWEEP = ("sweep", "cylinder-crank", "--n", "400", "--seed", "1")
 SWEEP_TRIALS = 10
 DOUBLE_CTRL_C_TRIALS = 20
 MODELS = ("four-bar", "slider-crank", "cylinder-crank")
-# First strike: anywhere from the first line of the suite to the end of a run of MODELS
-# (~1.5-2.5 s here), as tests/test_fault_injection.py; the second 5-50 ms later.
-STRIKE_WINDOW = (0.1, 1.2)  # [s]
+# First strike: from just after Python's own start-up (a Ctrl-C before the supervisor's
+# module runs, measured up to ~0.1 s on this loaded machine, is Python's KeyboardInterrupt)
+# to the end of a run of MODELS (~1.5-2.5 s here); the second 5-50 ms later.
+STRIKE_WINDOW = (0.2, 1.2)  # [s]
 SECOND_STRIKE = (0.005, 0.05)  # [s]
 
 
@@ -83,7 +84,7 @@ def test_a_second_ctrl_c_is_handled_like_the_first(
 ) -> None:
     rng = _seed()
     out = tmp_path / "out"
-    finished = 0
+    finished = interrupted = 0
     for trial in range(DOUBLE_CTRL_C_TRIALS):
         proc = popen_cli(["run", *MODELS, "--out", out, "--duration", "0.5"], cwd=tmp_path,
                          new_session=True)  # fmt: skip
@@ -103,7 +104,10 @@ def test_a_second_ctrl_c_is_handled_like_the_first(
             assert proc.returncode in (0, 1), where
         else:
             assert proc.returncode in (130, 0, 1), where  # 0/1: it had finished its work
+            interrupted += proc.returncode == 130
         assert _all_gone(below, HONOURED_WITHIN), where
         if out.exists():
             check_outputs(out)  # no temporary file, no lock, every file complete
+    print(f"double Ctrl-C: {interrupted} of {DOUBLE_CTRL_C_TRIALS} exited 130, {finished} had "
+          "finished first")  # fmt: skip
     assert finished < DOUBLE_CTRL_C_TRIALS // 2, "most runs ended before the strikes"
