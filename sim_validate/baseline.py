@@ -267,7 +267,7 @@ def _document_problem(doc: Any) -> str | None:
     """What makes `doc` no baseline the comparison can use, or None."""
     if not isinstance(doc, dict) or doc.get("schema") != BASELINE_SCHEMA:
         found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        return f"is not a baseline of schema {BASELINE_SCHEMA} (found {str(found)[:40]!r})"
+        return f"is not a baseline of schema {BASELINE_SCHEMA} (found {repr(found)[:40]})"
     models = doc.get("models")
     if not (
         isinstance(doc.get("versions"), dict)
