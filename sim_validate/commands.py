@@ -82,6 +82,12 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
         super().__init__(*args, **kwargs)
 
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        given = sys.argv[1:] if args is None else list(args)
+        return super().parse_known_args(_negative_values_joined(given), namespace)
+
     def error(self, message: str) -> NoReturn:
         self.exit(
             EXIT_USAGE, bounded(f"{self.prog}: error: {message} (see '{self.prog} --help')") + "\n"
@@ -267,7 +273,7 @@ def main(argv: Sequence[str], *, note: Note | None = None) -> int:
     os.environ["MUJOCO_GL"] = "disable"
     ascii_safe_streams()
     parser = build_parser()
-    argv = _negative_values_joined(list(argv))
+    argv = list(argv)
     if not argv:
         parser.print_usage(sys.stderr)
         print(
