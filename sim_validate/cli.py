@@ -60,8 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Ended here, with the code chosen: CPython otherwise kills itself with SIGINT at
         # exit (exit -2) when a Ctrl-C, though handled, landed inside a C extension's
         # import in this process (measured: 2 of 12 double Ctrl-C trials).
-        for stream in (sys.stdout, sys.stderr):
-            stream.flush()
+        supervisor.flush_streams()
         os._exit(code)
     return int(import_module("sim_validate.commands").main(list(argv)))
 

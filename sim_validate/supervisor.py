@@ -113,11 +113,12 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
     except BaseException:  # a bug: its traceback, as an unsupervised Python would print it
         traceback.print_exc()
     finally:
-        _flush()
+        flush_streams()
         os._exit(code)
 
 
-def _flush() -> None:
+def flush_streams() -> None:
+    """Flush stdout and stderr, whatever state they are in (closed: None)."""
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):  # a closed or broken stream
             stream.flush()
@@ -167,7 +168,7 @@ def supervise(
         signal.signal(s, handler)
     life_r, life_w = os.pipe()
     notes_r, notes_w = os.pipe()
-    _flush()
+    flush_streams()
     try:
         pid = os.fork()
     except OSError as exc:  # a process limit (ulimit -u) or no memory: nothing written yet
