@@ -301,5 +301,9 @@ def test_sigterm_ends_a_sweep_and_its_workers(tmp_path: Path) -> None:
     assert proc.returncode == 143, err
     assert "Traceback" not in err, err
     assert took < SWEEP_HONOURED_WITHIN, f"the sweep took {took:.2f} s to stop"
-    assert not any(alive(w) for w in below), "the sweep's workers outlived it"
+    # The workers end as their parent does (each watches it): within ms, not at once.
+    deadline = time.monotonic() + HONOURED_WITHIN
+    while any(alive(w) for w in below) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not any(alive(w) for w in below), "the sweep's workers outlived it by a second"
     assert not [p for p in tmp_path.iterdir() if p.name != "xdg"], "a sweep writes nothing"
