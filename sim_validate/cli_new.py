@@ -110,9 +110,28 @@ def command(args: argparse.Namespace) -> int:
     # device, a FIFO, a symlink, /proc), is a one-line error and nothing is touched.
     check_output_dir(out.parent)
     check_target(out)
-    new_model(args.kind, params, branch=branch, path=out)
+    built = new_model(args.kind, params, branch=branch)
+    _check_would_accept(built, args.kind, params, out)
+    built.write(out)
     print(
         f"wrote {out}; check it with: sim-validate check {out}\n"
         f"view it with: python -m mujoco.viewer --mjcf {out}"
     )
     return 0
+
+
+def _check_would_accept(built: Any, kind: str, params: dict[str, float], out: Path) -> None:
+    """UsageError, nothing written, for a model `sim-validate check` would refuse: its
+    pre-checks (assembly, mobility, roles, stroke) run on the built model in memory."""
+    from analytic.errors import SimValidateError
+    from sim_validate.scenario import Scenario
+    from sim_validate.subject import prepare
+
+    try:
+        prepare(built.spec, name=kind, where=str(out), scenario=Scenario(), drawing=False)
+    except SimValidateError as exc:
+        given = " ".join(f"--{k} {v:g}" for k, v in params.items())
+        raise UsageError(
+            f"'{out}' not written: sim-validate check would refuse this {kind} ({exc}); "
+            f"change its parameters ({given}; see 'sim-validate new {kind} --help')"
+        ) from exc

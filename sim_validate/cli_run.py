@@ -73,7 +73,13 @@ def _closing_lines(out: Path, reports: Sequence[ModelReport]) -> str:
         files += [r.outputs[k] for k in ("recording", "plot") if k in r.outputs]
     recordings = [r.outputs["recording"] for r in reports if "recording" in r.outputs]
     failed = [r.outputs["recording"] for r in reports if not r.passed and "recording" in r.outputs]
-    lines = [textwrap.fill("wrote " + ", ".join(files), width=100, subsequent_indent="  ")]
+    # Wrapped between names only: a path cut at its hyphen cannot be pasted.
+    text = "wrote " + ", ".join(files)
+    lines = [
+        textwrap.fill(
+            text, width=100, subsequent_indent="  ", break_long_words=False, break_on_hyphens=False
+        )
+    ]
     if recordings:
         lines.append(f"open a recording with: rerun {(failed or recordings)[0]}")
     return "\n".join(lines)

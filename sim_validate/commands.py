@@ -94,14 +94,22 @@ class _Parser(argparse.ArgumentParser):
         )
 
 
-def _scenario_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--out",
-        type=output_directory,
-        default=Path("logs"),
-        metavar="DIR",
-        help="output directory for summary.json, NAME.rrd, NAME.png (default: logs)",
-    )
+# Where `check MODEL.xml` writes unless told: a folder of its own per model, so that
+# checking a model never replaces the recordings of `run` (logs/) or of another check.
+CHECK_FOLDER = Path("logs") / "check"
+
+
+def check_folder(model: str) -> Path:
+    """The default output folder of `check MODEL`: logs/check/NAME (NAME the model's
+    output name: `my_four_bar.xml` -> logs/check/my-four-bar)."""
+    from sim_validate.safe_names import output_name
+    from sim_validate.validate import model_name
+
+    return CHECK_FOLDER / output_name(model_name(Path(model)))
+
+
+def _scenario_options(p: argparse.ArgumentParser, *, out_help: str, out: Path | None) -> None:
+    p.add_argument("--out", type=output_directory, default=out, metavar="DIR", help=out_help)
     p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
     p.add_argument(
         "--duration",
@@ -236,7 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="bundled model names (cylinder-crank, four-bar, slider-crank, "
         "excavator) or model files; default: every bundled model",
     )
-    _scenario_options(run)
+    _scenario_options(
+        run, out=Path("logs"), out_help="output folder for summary.json, NAME.rrd, NAME.png "
+        "(default: logs); a run replaces the folder's earlier outputs",
+    )  # fmt: skip
     base = run.add_mutually_exclusive_group()
     base.add_argument(
         "--baseline", type=Path, metavar="FILE",
@@ -258,7 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="fail (exit 1) when a loop of the model is not judged (spatial, flex, inactive, "
         "coupled or of unknown topology); by default those are listed and the rest judged",
     )  # fmt: skip
-    _scenario_options(check)
+    _scenario_options(
+        check, out=None, out_help="output folder for summary.json, NAME.rrd, NAME.png "
+        f"(default: {CHECK_FOLDER}/NAME, a folder of the model's own)",
+    )  # fmt: skip
     add_new_parser(sub)
     _add_sweep_and_bench(sub)
     _add_annotate(sub)
@@ -288,6 +302,8 @@ def main(argv: Sequence[str], *, note: Note | None = None) -> int:
         )
         return EXIT_USAGE
     args = parser.parse_args(argv)
+    if args.command == "check" and args.out is None:
+        args.out = check_folder(args.model)
     if args.command == "new" and args.kind is None:
         kinds = ", ".join(KINDS)
         message = f"give a kind: {kinds} (see 'sim-validate new --help')"
