@@ -97,9 +97,59 @@ def bundled_path(name: str) -> Path:
     return BUNDLED[name].path
 
 
+# The builder solves the initial pose analytically and writes it at 17 digits: the bundled
+# models close their loops to <= 5.6e-17 m at qpos0 (measured with numpy's AVX-512 code
+# paths enabled and disabled); 1e-12 m is the model_diff tolerance's worth of a metre-scale link.
+LOOP_RESIDUAL_TOL = 1e-12  # [m]
+SHOWN = 3  # differences named per stale model (a moved length moves every pose after it)
+
+
+def _built_residual(built: BuiltModel) -> float:
+    """Largest loop-closure residual of the built model at qpos0 [m]."""
+    import mujoco
+
+    from mjcf.constraints import loop_residual
+
+    model = mujoco.MjModel.from_xml_string(built.xml())
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return loop_residual(data)
+
+
+def stale_reasons(m: BundledModel, built: BuiltModel | None = None) -> list[str]:
+    """Why the committed file of `m` is not the model the builder makes now, one line each
+    (empty when it is): compared as models (mjcf.model_diff), not as text, so a last-digit
+    difference between CPUs is not stale and a value that moved is named."""
+    import xml.etree.ElementTree as ET
+
+    from mjcf.model_diff import model_differences
+
+    built = built or m.build()
+    reasons = []
+    residual = _built_residual(built)
+    if not residual <= LOOP_RESIDUAL_TOL:
+        reasons.append(
+            f"{m.file}: the builder's model opens its loops by {residual:.3g} m at qpos0 "
+            f"(> {LOOP_RESIDUAL_TOL:g} m): a builder fault, regenerating will not mend it"
+        )
+    try:
+        committed = m.path.read_text(encoding="utf-8")
+    except OSError as exc:
+        return [*reasons, f"out of date: {m.file}: cannot read it ({exc.strerror or exc})"]
+    try:
+        found = model_differences(committed, built.xml())
+    except ET.ParseError as exc:
+        return [*reasons, f"out of date: {m.file}: not XML ({exc})"]
+    where = f"out of date: {m.file}:"
+    reasons += [f"{where} {d.describe('in the file', 'built')}" for d in found[:SHOWN]]
+    if len(found) > SHOWN:
+        reasons.append(f"{where} and {len(found) - SHOWN} more differences")
+    return reasons
+
+
 def main(argv: list[str] | None = None) -> int:
     """`python -m mjcf.bundled [--check]`: regenerate the bundled models (or, with --check,
-    exit 1 naming those whose file differs from the builder's output)."""
+    exit 1 naming each model whose file is not the builder's model, with what moved)."""
     import argparse
 
     parser = argparse.ArgumentParser(
@@ -107,21 +157,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--check", action="store_true", help="compare, do not write")
     args = parser.parse_args(argv)
-    stale = []
-    for m in BUNDLED.values():
-        built = m.build()
-        if args.check:
-            if not m.path.exists() or m.path.read_text() != built.xml():
-                stale.append(m.file)
-            continue
-        built.write(m.path)
-        print(f"wrote {m.path}")
-    if stale:
-        print(f"out of date: {', '.join(stale)}; run python -m mjcf.bundled")
+    if not args.check:
+        for m in BUNDLED.values():
+            m.build().write(m.path)
+            print(f"wrote {m.path}")
+        return 0
+    reasons = [r for m in BUNDLED.values() for r in stale_reasons(m)]
+    if reasons:
+        print("\n".join(reasons))
+        print("run python -m mjcf.bundled to regenerate them from the builder")
         return 1
-    if args.check:
-        files = ", ".join(m.file for m in BUNDLED.values())
-        print(f"the bundled models are current: {files} equal the builder's output")
+    files = ", ".join(m.file for m in BUNDLED.values())
+    print(f"the bundled models are current: {files} are the builder's models")
     return 0
 
 

@@ -251,10 +251,18 @@ def test_ascii_terminal_and_a_non_ascii_model_name(tmp_path: Path) -> None:
     assert (tmp_path / "o" / "mod\u00e8le.rrd").is_file()
 
 
-def test_bundled_check_says_the_models_are_current(tmp_path: Path) -> None:
+# numpy's SIMD groups whose sin/cos/arccos differ in the last bit (numpy.show_runtime()
+# lists them); disabling a group the CPU lacks (or a name of another architecture) is a
+# no-op, so the check runs as on an AVX2 and on an SSE4 machine wherever it runs.
+CPU_FEATURES_DISABLED = ("", "X86_V4", "X86_V4 X86_V3")
+
+
+@pytest.mark.parametrize("disabled", CPU_FEATURES_DISABLED, ids=["as-found", "no-V4", "no-V3"])
+def test_bundled_check_says_the_models_are_current(tmp_path: Path, disabled: str) -> None:
     r = subprocess.run(
         [sys.executable, "-m", "mjcf.bundled", "--check"], cwd=tmp_path,
-        env={**os.environ}, capture_output=True, text=True, timeout=CLI_TIMEOUT, check=False,
+        env={**os.environ, "NPY_DISABLE_CPU_FEATURES": disabled},
+        capture_output=True, text=True, timeout=CLI_TIMEOUT, check=False,
     )  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.startswith("the bundled models are current:")

@@ -1,6 +1,6 @@
 """Every model file in mjcf/ compiles, simulates cleanly, has mobility one, closes its loops
-at qpos0 and measures as the chain its metadata declares; the bundled files are the
-builder's output."""
+at qpos0 and measures as the chain its metadata declares (that the bundled files are the
+builder's models: tests/test_model_diff.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from analytic.series import Series
-from mjcf.bundled import BUNDLED, MODEL_DIR, main
+from mjcf.bundled import BUNDLED, MODEL_DIR
 from mjcf.constraints import RANK_TOL, equality_jacobian, loop_residual, mobility, nonzero_rows
 from mjcf.loader import LoadedModel, load_model
 from mjcf.measure import compare_geometry, measure_geometry
@@ -151,18 +151,6 @@ def test_masses_are_realistic(loaded: LoadedModel) -> None:
         assert 400 < loaded.model.body_mass[bucket] < 700
     else:
         assert np.all(masses < 20)
-
-
-@pytest.mark.parametrize("name", list(BUNDLED))
-def test_committed_xml_is_builder_output(name: str) -> None:
-    bundled = BUNDLED[name]
-    assert bundled.path.read_text() == bundled.build().xml(), (
-        f"{bundled.file} differs from the builder's output: run python -m mjcf.bundled"
-    )
-
-
-def test_check_mode_passes(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--check"]) == 0
 
 
 @pytest.mark.parametrize("name", list(BUNDLED))
