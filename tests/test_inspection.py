@@ -88,15 +88,38 @@ def test_every_pin_is_on_a_drawn_link_end(name: str, reports: dict[str, Any]) ->
     assert d.min() > drawing.PIN_MERGE, labels
 
 
+# A drawn pin against the model's kinematics at the recorded input, at every frame:
+# measured <= 2.1e-7 m on the bundled cylinder crank (float32 positions, the closure's
+# simulated residual of ~1.1e-7 m, the input interpolated between midpoint-paired samples).
+DRAWN_ON_MODEL = 1e-5  # [m]
+
+
 def test_links_move_with_the_model(reports: dict[str, Any]) -> None:
-    """A link end at the last frame is where the model's kinematics puts it (not a body's
-    centre of mass): the crank tip Q on the crank's link, at the recorded crank angle."""
-    rec = read_recording(reports["cylinder-crank"].outputs["recording"])
+    """At every drawn frame, the pins are where the model's kinematics puts them at the
+    recorded input s(t): the crank tip Q at l2 from R and at sqrt(s^2 + e^2) from P (the
+    triangle the analytic J comes from), on a drawn link end; over a stroke that moves."""
+    report = reports["cylinder-crank"]
+    rec = read_recording(report.outputs["recording"])
+    pins = rec["/stroke/mechanism/pins"]
+    t = np.array(pins["time"]) * 1e-9  # [s]
+    xy = np.array(pins["Points2D:positions"], dtype=float) * np.array([1.0, -1.0])  # y up
+    at = dict(zip(pins["Points2D:labels"][0], np.moveaxis(xy, 1, 0), strict=True))
+    (stroke,) = [tr for tr in report.traces if tr.scenario == "stroke"]
+    s = np.interp(t, stroke.time, stroke.x)
+    assert np.ptp(s) > 0.5 * np.ptp(stroke.x) > 0.1, "the drawn frames must span the stroke"
+    p = load_model(bundled_path("cylinder-crank")).metadata.parameters
+    rq = np.linalg.norm(at["Q"] - at["R"], axis=1)
+    pq = np.linalg.norm(at["Q"] - at["P"], axis=1)
+    assert np.max(np.abs(rq - p["l2"])) <= DRAWN_ON_MODEL
+    worst = int(np.argmax(np.abs(pq - np.hypot(s, p["e"]))))
+    assert abs(pq[worst] - np.hypot(s[worst], p["e"])) <= DRAWN_ON_MODEL, (
+        f"at t = {t[worst]:.3f} s the drawn |PQ| is {pq[worst]:.6f} m, the model's "
+        f"{np.hypot(s[worst], p['e']):.6f} m"
+    )
     strips = rec["/stroke/mechanism/links"]["LineStrips2D:strips"]
-    last = np.array([p for s in strips[-1] for p in s]) * np.array([1.0, -1.0])
-    radius = np.linalg.norm(last, axis=1)  # distances from R at the origin
-    meta = load_model(bundled_path("cylinder-crank")).metadata
-    assert np.min(np.abs(radius - meta.parameters["l2"])) <= FLOAT32_POSITION
+    for frame, q in zip(strips, at["Q"], strict=True):
+        ends = np.array([pt for strip in frame for pt in strip]) * np.array([1.0, -1.0])
+        assert np.min(np.linalg.norm(ends - q, axis=1)) <= FLOAT32_POSITION
 
 
 def text_of(rec: dict[str, dict[str, list[Any]]], entity: str) -> str:

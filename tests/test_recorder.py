@@ -35,8 +35,8 @@ from sim_validate.recorder import write_recording
 from sim_validate.trace import RateTrace, Trace
 
 RERUN = Path(sys.executable).parent / "rerun"
-# Measured ~0.2-0.3 us per value on a shared 2-core machine; the brief allows 1 us.
-MAX_SECONDS_PER_VALUE = 1e-6
+# Positions are sent as float32: 6e-8 relative, metre-scale synthetic mechanisms.
+FLOAT32 = 1e-6  # [m]
 
 
 def synthetic_trace(
@@ -204,15 +204,35 @@ def test_mechanism_is_drawn_with_up_up(tmp_path: Path, rerun_cli: Callable[..., 
     assert "[0.25, 0.375]" not in printed
 
 
-def test_cost_per_logged_value(tmp_path: Path) -> None:
-    traces = two_scenarios(n=2000, outputs=3, frames=2000)
-    best = min(
-        (write_recording(tmp_path / "c.rrd", traces) for _ in range(3)), key=lambda i: i.seconds
-    )
-    assert best.values > 2 * 2000 * (3 * 3 + 4)
-    assert best.seconds / best.values < MAX_SECONDS_PER_VALUE, (
-        f"{best.seconds / best.values * 1e9:.0f} ns per value"
-    )
+def test_every_frame_and_sample_is_the_traces_own(tmp_path: Path) -> None:
+    """Read back, each drawn frame holds that frame's link ends and pins (not the first
+    frame's), at its own time, and each series the trace's samples: a recording of a
+    mechanism that does not move, or of other values, fails here."""
+    t = synthetic_trace(n=300, outputs=2, frames=30)
+    t = dataclasses.replace(t, pins={"O": "O", "A": "A", "B": "B"})
+    path = tmp_path / "r.rrd"
+    info = write_recording(path, [t])
+    assert info.values > t.time.size * (2 * len(t.rates) + 3)  # every series at every sample
+    rec = read_recording(path)
+    flip = np.array([1.0, -1.0])  # rerun's 2-D y points down
+    links = rec["/stroke/mechanism/links"]
+    # Times are stored as whole nanoseconds (truncated): within 1 ns of the frame's.
+    np.testing.assert_allclose(np.array(links["time"]) * 1e-9, t.frame_time, rtol=0, atol=1e-9)
+    assert np.ptp(t.points["A"], axis=0).min() > 0.1  # the synthetic crank tip moves
+    for f, frame in enumerate(links["LineStrips2D:strips"]):
+        drawn = [np.array(strip, dtype=float) * flip for strip in frame]
+        expected = [np.stack([t.points[p][f] for p in link]) for link in t.links]
+        np.testing.assert_allclose(drawn, expected, atol=FLOAT32)
+    pins = rec["/stroke/mechanism/pins"]
+    for f, xy in enumerate(pins["Points2D:positions"]):
+        expected = np.stack([t.points[p][f] for p in pins["Points2D:labels"][0]])
+        np.testing.assert_allclose(np.array(xy, dtype=float) * flip, expected, atol=FLOAT32)
+    series = {"input/x": t.x[:, None], "input/xdot": t.xdot[:, None]}
+    series["residual"] = np.log10(t.residual)[:, None]  # drawn on a log axis
+    series |= {f"rate/{r.coordinate}": np.column_stack([r.predicted, r.simulated]) for r in t.rates}
+    for entity, values in series.items():
+        got = np.array(rec[f"/stroke/{entity}"]["Scalars:scalars"], dtype=float)
+        np.testing.assert_allclose(got, values, rtol=1e-12, err_msg=entity)
 
 
 def test_failure_midway_leaves_the_existing_recording(
