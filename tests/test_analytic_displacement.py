@@ -16,6 +16,7 @@ from test_analytic_cases import (
 )
 
 from analytic import (
+    AssemblyError,
     CylinderCrank,
     FourBar,
     GrashofClass,
@@ -33,6 +34,11 @@ ROUND_TRIP_TOL = 1e-12
 # A ratio evaluated at a computed J = 0 configuration: the numerator is a sine of an angle
 # difference that vanishes to round-off; measured worst 1.6e-15.
 ZERO_RATIO_TOL = 1e-12
+
+# A pose this far (relative to the input range) past a range's end must fail to assemble:
+# pose() takes 1e-12 of the range past an end as round-off and refuses 1e-10 (measured on
+# the series below).
+RANGE_EDGE = 1e-9
 
 # Locating a rocker's / crank's extreme on a grid of GRID points over the range: the grid
 # spacing (range / GRID), with a factor 2 for the argmax's side.
@@ -288,12 +294,32 @@ def test_series_singularities_carry_both_chains() -> None:
         assert abs(abs(t2p) - ex.second.input_range()[1]) <= 1e-12
 
 
-def test_series_range_without_branch_is_the_intersection() -> None:
+def _assembles(chain: Series, x: float, branch: Any) -> bool:
+    try:
+        chain.pose(x, branch=branch)
+    except AssemblyError:
+        return False
+    return True
+
+
+def test_series_ranges_are_where_it_assembles() -> None:
+    """Each branch's range is exactly where the series assembles on it (everywhere inside,
+    not just past either end); the range without a branch is the intersection over all
+    four branches, equal to it (a range too narrow fails as one too wide does)."""
     ex = Series(CylinderCrank(1.0, 0.4, 0.1), FourBar(3.0, 2.0, 2.0, 2.0), 0.3)
+    branches = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+    ranges = {b: ex.input_range(branch=b) for b in branches}
+    for b, (blo, bhi) in ranges.items():
+        assert all(_assembles(ex, x, b) for x in np.linspace(blo, bhi, 201)), b
+        past = RANGE_EDGE * (bhi - blo)
+        assert not _assembles(ex, blo - past, b) and not _assembles(ex, bhi + past, b), b
     lo, hi = ex.input_range()
-    for b in [(1, 1), (-1, 1)]:
-        blo, bhi = ex.input_range(branch=b)
-        assert blo <= lo <= hi <= bhi
+    assert (lo, hi) == (max(r[0] for r in ranges.values()), min(r[1] for r in ranges.values()))
+    assert all(_assembles(ex, x, b) for b in branches for x in np.linspace(lo, hi, 201))
+    past = RANGE_EDGE * (hi - lo)
+    for x in (lo - past, hi + past):
+        assert not all(_assembles(ex, x, b) for b in branches), x
+    assert len({r[1] for r in ranges.values()}) == 2  # the branches differ: not a trivial case
 
 
 def test_random_configurations_rng_is_seeded() -> None:
