@@ -99,18 +99,18 @@ def bundled_path(name: str) -> Path:
 
 # The builder solves the initial pose analytically and writes it at 17 digits: the bundled
 # models close their loops to <= 5.6e-17 m at qpos0 (measured with numpy's AVX-512 code
-# paths enabled and disabled); 1e-12 m is the model_diff tolerance's worth of a metre-scale link.
+# paths enabled and disabled); 1e-12 m is model_diff's RTOL on a metre-scale link.
 LOOP_RESIDUAL_TOL = 1e-12  # [m]
 SHOWN = 3  # differences named per stale model (a moved length moves every pose after it)
 
 
-def _built_residual(built: BuiltModel) -> float:
-    """Largest loop-closure residual of the built model at qpos0 [m]."""
+def _loop_residual(xml: str) -> float:
+    """Largest loop-closure residual at qpos0 of the model in MJCF text `xml` [m]."""
     import mujoco
 
     from mjcf.constraints import loop_residual
 
-    model = mujoco.MjModel.from_xml_string(built.xml())
+    model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     return loop_residual(data)
@@ -124,9 +124,9 @@ def stale_reasons(m: BundledModel, built: BuiltModel | None = None) -> list[str]
 
     from mjcf.model_diff import model_differences
 
-    built = built or m.build()
+    built_xml = (built or m.build()).xml()
     reasons = []
-    residual = _built_residual(built)
+    residual = _loop_residual(built_xml)
     if not residual <= LOOP_RESIDUAL_TOL:
         reasons.append(
             f"{m.file}: the builder's model opens its loops by {residual:.3g} m at qpos0 "
@@ -137,7 +137,7 @@ def stale_reasons(m: BundledModel, built: BuiltModel | None = None) -> list[str]
     except OSError as exc:
         return [*reasons, f"out of date: {m.file}: cannot read it ({exc.strerror or exc})"]
     try:
-        found = model_differences(committed, built.xml())
+        found = model_differences(committed, built_xml)
     except ET.ParseError as exc:
         return [*reasons, f"out of date: {m.file}: not XML ({exc})"]
     where = f"out of date: {m.file}:"
@@ -165,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     reasons = [r for m in BUNDLED.values() for r in stale_reasons(m)]
     if reasons:
         print("\n".join(reasons))
-        print("run python -m mjcf.bundled to regenerate them from the builder")
+        if any(r.startswith("out of date:") for r in reasons):
+            print("run python -m mjcf.bundled to regenerate them from the builder")
         return 1
     files = ", ".join(m.file for m in BUNDLED.values())
     print(f"the bundled models are current: {files} are the builder's models")
