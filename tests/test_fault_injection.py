@@ -84,11 +84,23 @@ def fault_seeds() -> list[int]:
         ) from None
 
 
+def _workers(proc: subprocess.Popen[str]) -> list[int]:
+    """The run's output workers, waited for (they are forked once the first model is
+    simulated); [] if the run ends first (or hangs: WORKERS_GONE_WITHIN)."""
+    deadline = time.monotonic() + WORKERS_GONE_WITHIN
+    while proc.poll() is None and time.monotonic() < deadline:
+        found = children(proc.pid)
+        if found:
+            return found
+        time.sleep(0.01)
+    return []
+
+
 def _strike(proc: subprocess.Popen[str], how: str, rng: random.Random) -> str:
-    """Deliver the fault; returns what was actually done (a worker strike before the
-    workers exist falls back to killing the main process)."""
+    """Deliver the fault; returns what was actually done (a worker strike waits for the
+    workers, and kills the main process if the run ends or hangs before they exist)."""
     if how == "worker-SIGKILL":
-        workers = children(proc.pid)
+        workers = _workers(proc)
         if workers:
             os.kill(rng.choice(workers), signal.SIGKILL)
             return how
