@@ -55,9 +55,10 @@ SEEDS_VARIABLE = "SIM_VALIDATE_FAULT_SEEDS"
 MODELS = ("four-bar", "slider-crank", "cylinder-crank")
 SCENARIO = ("--duration", "0.5")
 # A run of MODELS takes ~1.5-2.5 s here (process start, checks, simulation, outputs):
-# strikes fall anywhere from the first line of the suite (sim_validate.startup) to the
-# last rename. Not earlier: Python's own start-up (the first ~20-40 ms, before any line
-# of the suite runs) prints a KeyboardInterrupt traceback of its own.
+# strikes fall anywhere from the start to the last rename. A SIGINT or SIGTERM waits, past
+# its time, for the suite's first line (sim_validate.startup: its handlers installed, seen
+# in /proc/PID/status): Python's own start-up before it (~20-40 ms here, over 0.16 s at a
+# load average of 9) prints a KeyboardInterrupt traceback of its own.
 STRIKE_WINDOW = (0.1, 2.0)  # [s]
 # How long the workers of a SIGKILLed run may take to notice and end: a hang detector
 # (they end in ~0.1 s, with their parent's pipe), not a timing measurement.
@@ -94,6 +95,25 @@ def _workers(proc: subprocess.Popen[str]) -> list[int]:
             return found
         time.sleep(0.01)
     return []
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """Whether process `pid` has a SIGTERM handler (SigCgt of /proc/PID/status): Python
+    installs none of its own, sim_validate.startup does on the suite's first line."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    (caught,) = [ln.split()[1] for ln in status.splitlines() if ln.startswith("SigCgt:")]
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+def _until_handled(proc: subprocess.Popen[str]) -> None:
+    """Wait until the run catches SIGTERM and SIGINT, or has ended (a hang: the deadline)."""
+    deadline = time.monotonic() + WORKERS_GONE_WITHIN
+    while not _catches_sigterm(proc.pid) and proc.poll() is None:
+        assert time.monotonic() < deadline, "the suite's signal handlers never appeared"
+        time.sleep(0.01)
 
 
 def _strike(proc: subprocess.Popen[str], how: str, rng: random.Random) -> str:
@@ -138,6 +158,8 @@ def _one_round(
     left unlisted (named unfinished)."""
     proc = popen_cli(["run", *MODELS, "--out", out, *SCENARIO], cwd=out.parent)
     time.sleep(delay)  # the fault's time, drawn from the seed (not a synchronisation)
+    if how in ("main-SIGTERM", "main-SIGINT"):
+        _until_handled(proc)
     if proc.poll() is not None:
         assert proc.returncode in COMPLETED, proc.communicate()[1]
         return "finished-first", False
@@ -155,11 +177,9 @@ def _one_round(
         _wait_until_gone(workers, WORKERS_GONE_WITHIN)
         assert not any(alive(w) for w in workers), "workers outlived the run"
     else:
-        # A signal may land after the run has finished its work (exit 0 / 1), or in the
-        # first ~20 ms, while Python itself starts and before the CLI's first line
-        # runs (killed by the signal: -signum; nothing written yet).
+        # A signal may land after the run has finished its work (exit 0 / 1).
         signum = signal.SIGTERM if done == "main-SIGTERM" else signal.SIGINT
-        assert proc.returncode in (*COMPLETED, 128 + signum, -signum), err
+        assert proc.returncode in (*COMPLETED, 128 + signum), err
     unlisted = False
     if out.exists():
         files = check_outputs(out, killed=done == "main-SIGKILL")
