@@ -46,9 +46,9 @@ from conftest import (
     popen_cli,
 )
 
-# Seeds run by default: 629927 is the seed that found a lost KeyboardInterrupt (a signal in
-# a weakref callback); the others were drawn once. Three seeds x ROUNDS: 21 strikes per
-# suite run, about the 20 of the single fresh seed drawn each run before.
+# Seeds run by default: 629927 strikes a signal into a weakref callback (where a
+# KeyboardInterrupt can be lost); the others were drawn once. Three seeds x ROUNDS: 21
+# strikes per suite run.
 FAULT_SEEDS = (629927, 417, 90210)
 ROUNDS = 7  # strikes per seed that land while the run is alive
 SEEDS_VARIABLE = "SIM_VALIDATE_FAULT_SEEDS"

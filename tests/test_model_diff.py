@@ -15,7 +15,7 @@ from mjcf import bundled
 from mjcf.bundled import BUNDLED, LOOP_RESIDUAL_TOL, main, stale_reasons
 from mjcf.model_diff import ABSENT, model_differences, numbers_close, values_close
 
-NANOMETRE = 1e-9  # [m]: the smallest change that must count
+NANOMETRE = 1e-9  # [m]: the smallest moved length --check must name
 _NUMBER = re.compile(r"(?<![\w.])-?\d+\.\d+(?:e[-+]?\d+)?(?![\w.])")
 
 
