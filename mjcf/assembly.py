@@ -19,6 +19,19 @@ from mjcf.metadata import JointMap, Loop
 BALLAST_GROUP = 3
 DENSITY = 7850.0  # steel [kg/m^3]: link masses from their capsules
 
+# Below this characteristic length [m] the links are made denser as 1 / size^5, so that
+# their rotational inertia (~ density size^5) stays that of a chain of this size: MuJoCo
+# refuses a moving body whose mass or inertia is below mjMINVAL = 1e-15 (a steel cylinder
+# crank of 1 mm has links of ~3e-17 kg m^2). Mass scales every force the chain feels
+# (gravity, the servo's gains from the effective inertia, the closures' direct-form
+# solref is an acceleration), so the motion does not depend on it.
+DENSE_BELOW = 0.1
+
+
+def density(scale: float) -> float:
+    """The links' density [kg/m^3] for a chain of characteristic length `scale` [m]."""
+    return DENSITY * max(1.0, (DENSE_BELOW / scale) ** 5)
+
 # Colours, in values exact in float32 so the XML stays readable.
 COLOURS: dict[str, tuple[float, float, float, float]] = {
     "ground": (0.4375, 0.4375, 0.5, 1.0),

@@ -31,13 +31,13 @@ import numpy as np
 
 from analytic.chain import Chain
 from analytic.errors import ParameterError
-from mjcf.assembly import COLOURS, DENSITY, Assembly
+from mjcf.assembly import COLOURS, Assembly, density
 from mjcf.atomic import write_text
-from mjcf.constraints import effective_inertia
 from mjcf.custom_fields import write_metadata
 from mjcf.errors import ModelCompileError
 from mjcf.kinds import kind_record, make_chain, record_of
 from mjcf.metadata import ModelMetadata
+from mjcf.servo import SERVO_HZ, ServoGains, holding_timestep, servo_gains
 from mjcf.strokes import default_stroke
 from mjcf.xml_writer import to_xml
 
@@ -84,14 +84,6 @@ SOLVER_TOLERANCE = 1e-10
 SOLREF = (-1.5e6, -500.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 
-# Position servo: kp = m_eff w^2, kv = 2 zeta m_eff w, with m_eff the input coordinate's
-# effective inertia at the initial pose (constrained: n' M n, n the loop's null vector
-# normalised to 1 on the input) so one rule fits every size of chain. SERVO_HZ = 10 keeps
-# kv dt / m_eff = 2 zeta w dt ~ 0.13, well inside explicit Euler's stability limit (2) at
-# dt = 1 ms, and tracks the 0.5 Hz stroke profile with a lag of ~5 % of the stroke.
-SERVO_HZ = 10.0
-SERVO_ZETA = 1.0
-
 # --- the whole model ---------------------------------------------------------------
 
 
@@ -101,7 +93,7 @@ def _add_defaults(spec: mujoco.MjSpec, scale: float) -> None:
     main = spec.default
     main.geom.contype = 0  # contacts are off (flag below) and no geom collides anyway
     main.geom.conaffinity = 0
-    main.geom.density = DENSITY
+    main.geom.density = density(scale)
     for name, rgba in COLOURS.items():
         d = spec.add_default(name, main)
         if name == "pin":
@@ -110,7 +102,7 @@ def _add_defaults(spec: mujoco.MjSpec, scale: float) -> None:
         else:
             d.geom.rgba = list(rgba)
     # The cylinder's barrel is a tube: about a third of a solid bar's mass.
-    spec.find_default("cylinder").geom.density = DENSITY / 3
+    spec.find_default("cylinder").geom.density = density(scale) / 3
     hinge = spec.add_default("hinge", main)
     hinge.joint.type = mujoco.mjtJoint.mjJNT_HINGE
     hinge.joint.axis = [0.0, -1.0, 0.0]  # positive angle = counter-clockwise seen from -y
@@ -151,9 +143,9 @@ def _add_view(spec: mujoco.MjSpec, bounds: tuple[np.ndarray, np.ndarray]) -> Non
     )
 
 
-def _servo_gains(spec: mujoco.MjSpec, input_joint: str) -> tuple[float, float]:
-    """kp, kv of the input servo from the input's effective inertia at qpos0 (SERVO_HZ,
-    SERVO_ZETA), rounded to 2 significant digits."""
+def _servo_gains(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) -> ServoGains:
+    """The input servo's gains (mjcf.servo: from the input's inertia and static load over the
+    stroke), kp and kv rounded to 2 significant digits."""
     try:
         model = spec.compile()
     except ValueError as exc:  # e.g. links too short for MuJoCo's geoms ("fromto too close")
@@ -161,12 +153,23 @@ def _servo_gains(spec: mujoco.MjSpec, input_joint: str) -> tuple[float, float]:
             f"MuJoCo cannot compile the {spec.modelname} model of these parameters: "
             f"{' '.join(str(exc).split())}; give the lengths in metres, at mechanism scale"
         ) from exc
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    dof = int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, input_joint)])
-    m_eff = effective_inertia(model, data, dof)
-    w = 2 * math.pi * SERVO_HZ
-    return float(f"{m_eff * w * w:.2g}"), float(f"{2 * SERVO_ZETA * m_eff * w:.2g}")
+    gains = servo_gains(model, meta, chain, meta.stroke)
+    return gains._replace(kp=float(f"{gains.kp:.2g}"), kv=float(f"{gains.kv:.2g}"))
+
+
+def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) -> ServoGains:
+    """The input servo's gains, the model's timestep first reduced where the servo that
+    holds the chain's static load would break its stability bound at TIMESTEP
+    (`mjcf.servo.holding_timestep`), the closures' solref scaled with it (k by 1 / dt^2, b
+    by 1 / dt: the same impedance per step)."""
+    gains = _servo_gains(spec, meta, chain)
+    dt = holding_timestep(gains, TIMESTEP)
+    if dt == TIMESTEP:
+        return gains
+    spec.option.timestep = dt
+    ratio = TIMESTEP / dt
+    spec.find_default("loop").equality.solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
+    return _servo_gains(spec, meta, chain)
 
 
 def _bounds(
@@ -242,12 +245,6 @@ def build_spec(
     outputs = [j.joint for j in a.joints if j.coordinate == chain.output_name]
     outputs += [j.joint for j in a.joints if j.joint not in outputs and j is not inputs[0]]
     actuator = record.actuator
-    kp, kv = _servo_gains(spec, input_joint)
-    act = spec.add_actuator(name=actuator, target=input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    act.set_to_position(kp=kp, kv=kv)
-    act.ctrlrange = [lo - inputs[0].offset, hi - inputs[0].offset]  # qpos = analytic - offset
-    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-
     params = chain.parameters()
     metadata = ModelMetadata(
         kind=kind,
@@ -263,6 +260,11 @@ def build_spec(
         initial_input=x0,
         loops=tuple(a.loops),
     )
+    gains = _holding_servo(spec, metadata, chain)
+    act = spec.add_actuator(name=actuator, target=input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.set_to_position(kp=gains.kp, kv=gains.kv)
+    act.ctrlrange = [lo - inputs[0].offset, hi - inputs[0].offset]  # qpos = analytic - offset
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     write_metadata(spec, metadata)
     described = ", ".join(f"{k}={v:.6g}" for k, v in params.items())
     spec.comment = (
@@ -280,7 +282,8 @@ def build_spec(
     )
     comments[("general", actuator)] = (
         f"Position servo on the input: ctrl = target {chain.input_name}; "
-        f"kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi {SERVO_HZ:g} Hz."
+        f"kp = m_eff w^2, kv = 2 m_eff w, w = {gains.omega:.3g} rad/s (mjcf.servo: at least "
+        f"2 pi {SERVO_HZ:g} Hz, stiffer than the static load's gradient)."
     )
     return BuiltModel(spec, metadata, comments)
 

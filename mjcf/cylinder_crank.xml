@@ -79,7 +79,7 @@
   </equality>
 
   <actuator>
-    <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
+    <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 62.8 rad/s (mjcf.servo: at least 2 pi 10 Hz, stiffer than the static load's gradient). -->
     <general name="cylinder" joint="piston_slide" ctrlrange="0.26000000000000001 0.72999999999999998" ctrllimited="true" input="pos" biastype="affine" gainprm="11000" biasprm="0 -11000 -360"/>
   </actuator>
 

@@ -85,9 +85,9 @@
       <geom name="bucket" class="output" size="0.071865232035872237 0.23000000000000001" pos="0.14456251125304892 0 0.17889013483200272" quat="0.33332927045059296 -0 -0.94281047801818341 0" type="capsule"/>
       <geom name="bucket_mass" class="output" size="0.34999999999999998 0.34999999999999998 0.60000000000000009" pos="-0.37711959457317112 0 -0.46666991695305055" quat="0.94281047801818341 0 0.33332927045059302 0" type="box" group="3" rgba="0 0 0 0" mass="450"/>
       <geom name="bucket_plate0" class="output" size="0.37831864876053889 0.5 0.029999999999999999" pos="-0.27458890635431937 0 -0.260242065214559" quat="0.37026083563467771 0 0.92892783013273439 0" type="box" density="0"/>
-      <geom name="bucket_plate1" class="output" size="0.23048861143232224 0.5 0.029999999999999999" pos="-0.54250354855421778 0 -0.75087608818371721" quat="0.71727157463976776 0 0.69679371998733464 0" type="box" density="0"/>
-      <geom name="bucket_plate2" class="output" size="0.2015564437074637 0.5 0.029999999999999999" pos="-0.39598596185599527 0 -1.1264191573357507" quat="0.92027636496645382 0 0.39126897664411148 0" type="box" density="0"/>
-      <geom name="bucket_plate3" class="output" size="0.20155644370746376 0.5 0.029999999999999999" pos="-0.057177314438692284 0 -1.3037851643248513" quat="0.99678093143017543 0 0.080173404176147489 0" type="box" density="0"/>
+      <geom name="bucket_plate1" class="output" size="0.23048861143232224 0.5 0.029999999999999999" pos="-0.54250354855421778 0 -0.75087608818371721" quat="0.71727157463976787 0 0.69679371998733453 0" type="box" density="0"/>
+      <geom name="bucket_plate2" class="output" size="0.20155644370746367 0.5 0.029999999999999999" pos="-0.39598596185599527 0 -1.1264191573357507" quat="0.92027636496645382 0 0.39126897664411159 0" type="box" density="0"/>
+      <geom name="bucket_plate3" class="output" size="0.20155644370746376 0.5 0.029999999999999999" pos="-0.057177314438692284 0 -1.3037851643248513" quat="0.99678093143017543 0 0.080173404176147503 0" type="box" density="0"/>
       <site name="B_bucket" class="pin" pos="0.28912502250609784 0 0.35778026966400545"/>
     </body>
   </worldbody>
@@ -102,7 +102,7 @@
   </equality>
 
   <actuator>
-    <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
+    <!-- Position servo on the input: ctrl = target s; kp = m_eff w^2, kv = 2 m_eff w, w = 62.8 rad/s (mjcf.servo: at least 2 pi 10 Hz, stiffer than the static load's gradient). -->
     <general name="bucket_cylinder" joint="piston_slide" ctrlrange="1.55 2.4500000000000002" ctrllimited="true" input="pos" biastype="affine" gainprm="6500000" biasprm="0 -6500000 -210000"/>
   </actuator>
 

@@ -76,7 +76,7 @@
   </equality>
 
   <actuator>
-    <!-- Position servo on the input: ctrl = target theta2; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
+    <!-- Position servo on the input: ctrl = target theta2; kp = m_eff w^2, kv = 2 m_eff w, w = 62.8 rad/s (mjcf.servo: at least 2 pi 10 Hz, stiffer than the static load's gradient). -->
     <general name="crank_motor" joint="crank_hinge" ctrlrange="1.1000000000000001 2.6000000000000001" ctrllimited="true" input="pos" biastype="affine" gainprm="1400" biasprm="0 -1400 -43"/>
   </actuator>
 

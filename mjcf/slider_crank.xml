@@ -74,7 +74,7 @@
   </equality>
 
   <actuator>
-    <!-- Position servo on the input: ctrl = target x; kp = m_eff w^2, kv = 2 m_eff w, w = 2 pi 10 Hz. -->
+    <!-- Position servo on the input: ctrl = target x; kp = m_eff w^2, kv = 2 m_eff w, w = 62.8 rad/s (mjcf.servo: at least 2 pi 10 Hz, stiffer than the static load's gradient). -->
     <general name="slider_drive" joint="slider_slide" ctrlrange="0.33000000000000002 0.56000000000000005" ctrllimited="true" input="pos" biastype="affine" gainprm="38000" biasprm="0 -38000 -1200"/>
   </actuator>
 

@@ -13,7 +13,7 @@ import math
 import mujoco
 import numpy as np
 
-from mjcf.assembly import Assembly, unit
+from mjcf.assembly import DENSITY, Assembly, density, unit
 
 # --- the chains' topologies: which bodies, joints, sites and cuts ---------------------
 # Each function adds one chain to an assembly. Positions are analytic points, angles
@@ -236,41 +236,46 @@ def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
 
 
 # The bucket's profile in its own plane frame (d: from B through O4, n: d turned +90 deg),
-# from O4 [m]: back plate, floor, lip; an open shell, so the linkage stays visible.
+# from O4, for a bucket whose pins O4-B are BUCKET_PINS apart [m]: back plate, floor, lip;
+# an open shell, so the linkage stays visible. Every size of the bucket, and its mass as
+# the cube, scale with its pin spacing: a bucket of fixed size hung a metre-wide 450 kg
+# box on an excavator of 2 mm, which no servo at dt = 1 ms could hold.
+BUCKET_PINS = 0.46  # [m] out.l4 of the bundled excavator
 BUCKET_PROFILE = ((0.0, 0.0), (0.75, -0.1), (1.1, 0.2), (1.15, 0.6), (0.95, 0.95))
-BUCKET_MASS = 450.0  # [kg] the bucket's ballast box, as before issue 12
+BUCKET_MASS = 450.0  # [kg] the ballast box of a steel bucket of BUCKET_PINS
 BUCKET_PLATE = 0.03  # [m] half-thickness of a plate
 BUCKET_HALF_WIDTH = 0.5  # [m] along y
 
 
 def _bucket_shell(a: Assembly) -> None:
-    """The bucket drawn as plates along BUCKET_PROFILE, massless. Until issue 12 it was a
-    solid box 0.7 x 0.7 x 1.2 m from O4 along d that hid the linkage; that box stays as
-    the bucket's mass (450 kg, ballast, not drawn), so the dynamics are unchanged."""
+    """The bucket drawn as plates along BUCKET_PROFILE, massless, and its mass as a solid
+    box 0.7 x 0.7 x 1.2 (times the bucket's scale) from O4 along d, ballast, not drawn (it
+    would hide the linkage)."""
     o4, b = a.p("out.O4"), a.p("out.B")
+    k = float(np.linalg.norm(o4 - b)) / BUCKET_PINS  # the bucket's scale
     d = (o4 - b) / np.linalg.norm(o4 - b)
     box = a.bodies["bucket"].add_geom(
         default=a.cls("output"),
         name="bucket_mass",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        fromto=[*a.local("bucket", o4), *a.local("bucket", o4 + 1.2 * d)],
-        size=[0.35, 0.5, 0.0],
-        mass=BUCKET_MASS,
+        fromto=[*a.local("bucket", o4), *a.local("bucket", o4 + 1.2 * k * d)],
+        size=[0.35 * k, 0.5 * k, 0.0],
+        mass=BUCKET_MASS * k**3 * density(a.scale) / DENSITY,
     )
     a.ballast(box)
     n = np.array([-d[2], 0.0, d[0]])  # d turned +90 deg in the x-z plane
-    pts = [o4 + u * d + v * n for u, v in BUCKET_PROFILE]
-    lengths = [float(np.linalg.norm(q - p)) for p, q in itertools.pairwise(pts)]
-    for k, (p, q) in enumerate(itertools.pairwise(pts)):
+    pts = [o4 + k * (u * d + v * n) for u, v in BUCKET_PROFILE]
+    for i, (p, q) in enumerate(itertools.pairwise(pts)):
+        length = float(np.linalg.norm(q - p))
         # A box's fromto makes its cross-section square; a plate needs its own sizes: local
         # x along p->q (a rotation about y by phi takes x to (cos phi, 0, -sin phi)).
         phi = math.atan2(-(q - p)[2], (q - p)[0])
         a.bodies["bucket"].add_geom(
             default=a.cls("output"),
-            name=f"bucket_plate{k}",
+            name=f"bucket_plate{i}",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             pos=a.local("bucket", 0.5 * (p + q)),
             quat=[math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0],
-            size=[0.5 * lengths[k], BUCKET_HALF_WIDTH, BUCKET_PLATE],
+            size=[0.5 * length, k * BUCKET_HALF_WIDTH, k * BUCKET_PLATE],
             density=0.0,
         )

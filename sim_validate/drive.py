@@ -29,14 +29,8 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from mjcf.builder import SERVO_HZ, SERVO_ZETA
-from mjcf.constraints import (
-    effective_inertia,
-    equality_jacobian,
-    mobilities_and_null_vectors,
-)
-from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
+from mjcf.servo import SERVO_ZETA, servo_gains, static_load
 from sim_validate.plan import Plan
 from sim_validate.trace import FloatArray
 
@@ -101,23 +95,24 @@ def _is_velocity_servo(model: mujoco.MjModel, aid: int) -> bool:
 LOCAL_OMEGA_DT = 0.2
 
 
-def add_harness_servo(spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMetadata) -> None:
+def add_harness_servo(
+    spec: mujoco.MjSpec, model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any]
+) -> None:
     """Add the harness's position servo on the input joint to `spec` (a copy: it is
-    changed), with kp = m w^2 and kv = 2 zeta m w from the input's effective inertia m at
-    qpos0 in `model` (the compiled spec), w = 2 pi SERVO_HZ, bounded on the joint's own
-    inertia by LOCAL_OMEGA_DT."""
+    changed), with the builder's rule (`mjcf.servo.servo_gains`: from the input's effective
+    inertia and static load over the stroke in `model`, the compiled spec), bounded on the
+    joint's own inertia by LOCAL_OMEGA_DT."""
+    gains = servo_gains(model, meta, chain, meta.stroke)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
     dof = int(model.jnt_dofadr[jid])
-    m_eff = effective_inertia(model, data, dof)
-    w = 2 * math.pi * SERVO_HZ
     mass = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, mass)  # MuJoCo 4 signature: (m, d, dst)
     m_local = float(mass[dof, dof])
     w_local = LOCAL_OMEGA_DT / float(model.opt.timestep)
-    kp = min(m_eff * w * w, m_local * w_local * w_local)
-    kv = min(2 * SERVO_ZETA * m_eff * w, 2 * SERVO_ZETA * m_local * w_local)
+    kp = min(gains.kp, m_local * w_local * w_local)
+    kv = min(gains.kv, 2 * SERVO_ZETA * m_local * w_local)
     act = spec.add_actuator(
         name=HARNESS_SERVO, target=meta.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
     )
@@ -181,29 +176,13 @@ def holding_load(
     model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], plan: Plan
 ) -> tuple[FloatArray, FloatArray]:
     """The static load on the input at HOLD_POINTS analytic poses over the plan's span:
-    (inputs, loads), to interpolate. The load is the generalized force on the input joint
-    that holds the mechanism at rest against gravity and its joint springs, F = n .
-    (qfrc_bias - qfrc_passive), n the constraint null vector scaled to 1 on the input
-    (virtual work along the one admissible motion). Near a dead centre it grows without bound
-    (the crank's weight held through a vanishing lever): without it the servo sagged a crank
-    16 mm past its plan, over the dead centre (sweep cylinder-crank, seed 2, design 0). The
-    null vectors of all poses come from one batched SVD."""
-    data = mujoco.MjData(model)
+    (inputs, loads), to interpolate (`mjcf.servo.static_load`). Near a dead centre it grows
+    without bound (the crank's weight held through a vanishing lever): without it the servo
+    sagged a crank 16 mm past its plan, over the dead centre (sweep cylinder-crank, seed 2,
+    design 0)."""
     lo, hi = plan.span
     grid = np.linspace(lo, hi, HOLD_POINTS) if hi > lo else np.array([lo])
-    adr, qpos = pose_qpos(model, meta, chain, grid)
-    jacs, bias = [], []
-    for q in qpos:
-        data.qpos[:] = model.qpos0
-        data.qpos[adr] = q
-        mujoco.mj_forward(model, data)
-        jacs.append(equality_jacobian(model, data))
-        bias.append(data.qfrc_bias - data.qfrc_passive)
-    _, null = mobilities_and_null_vectors(np.stack(jacs))
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
-    n_in = null[:, int(model.jnt_dofadr[jid])]
-    load = np.einsum("kv,kv->k", null, np.stack(bias)) / n_in
-    return grid, np.asarray(load, dtype=np.float64)
+    return grid, static_load(model, meta, chain, grid)[0]
 
 
 def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:

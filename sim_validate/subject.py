@@ -96,7 +96,7 @@ def prepare(
     drive = choose_drive(instrumented.model, meta)
     if drive.mode == HARNESS:  # compiled once more, with the harness's servo on the input
         driven = spec.copy()
-        add_harness_servo(driven, instrumented.model, meta)
+        add_harness_servo(driven, instrumented.model, meta, chain)
         instrumented = instrument(driven, drawing=drawing)
         loaded = validate(instrumented.model, path=where, metadata=metadata)
     return Subject(name, where, spec, instrumented, loaded, chain, drive)

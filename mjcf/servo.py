@@ -1,0 +1,127 @@
+"""Position-servo gains that hold a chain against its static load at any size and mass.
+
+A servo on a coordinate q of a mobility-one chain sees the effective inertia m (n' M n, n
+the constraint null vector scaled to 1 on q) and the static load F(q) (gravity and joint
+springs along n: the generalized force that holds the chain at rest). Fed the load at the
+planned pose, the servo still meets its gradient: a displacement d off the plan changes the
+load by F'(q) d, a negative stiffness where the load grows away from the pose (a crank
+leaning over), so kp must exceed |F'| by a margin or the chain falls off its plan. Gravity's
+stiffness relative to the inertia is ~ g / size: a fixed servo frequency that holds a metre
+chain lets a centimetre one fall (measured: the bundled cylinder crank scaled to 1 cm, 10 Hz,
+sagged 1.6 mm of a 4.7 mm stroke past its plan near the dead centre).
+
+    w = max(2 pi SERVO_HZ, sqrt(LOAD_STIFFNESS_MARGIN |F'|max / m)),  kp = m w^2,
+    kv = 2 SERVO_ZETA m w
+
+with w dt at most OMEGA_DT_MAX on the smallest effective inertia along the stroke (the
+stability bound: below).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from analytic.chain import Chain
+from mjcf.constraints import equality_jacobian, mobilities_and_null_vectors
+from mjcf.measure import pose_qpos
+from mjcf.metadata import ModelMetadata
+
+FloatArray = NDArray[np.float64]
+
+# The servo's lowest natural frequency [Hz] and its damping ratio: 10 Hz tracks the 0.5 Hz
+# stroke profile with a lag of ~5 % of the stroke on metre-scale chains.
+SERVO_HZ = 10.0
+SERVO_ZETA = 1.0
+
+# kp over the load's largest stiffness |F'| along the stroke: the servo's restoring force
+# beats gravity's pull off the plan four times over (a margin of 1 lets the servo's error
+# grow without bound where they balance).
+LOAD_STIFFNESS_MARGIN = 4.0
+
+# Stability bound on the servo's w dt. Semi-implicit Euler on m x'' = -kp x - kv x' (kv
+# explicit) is stable iff kv dt / m < 2 and (w dt)^2 < 4 - 2 kv dt / m; critically damped
+# (kv dt / m = 2 w dt) that is w dt < 0.83. 0.3 (kv dt / m = 0.6) keeps a factor 2.8 on
+# it and leaves the stiff loop closure (kappa = 1.5 per step, mjcf.builder.SOLREF) its own
+# margin; the implicit integrators and RK4 are more stable, not less.
+OMEGA_DT_MAX = 0.3
+
+# Poses along the stroke at which the inertia and the load are evaluated.
+LOAD_POINTS = 17
+
+
+class ServoGains(NamedTuple):
+    kp: float
+    kv: float
+    omega: float  # [rad/s] on the effective inertia at the reference pose
+    omega_needed: float  # [rad/s] what the load asks for, before the stability bound
+    load_stiffness: float  # max |dF/dq| along the stroke [N/m or N m/rad]
+    holds: bool  # kp > |F'|max: the servo can hold the chain against its load
+
+
+def static_load(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], inputs: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(load, effective inertia) on the input joint at the analytic poses of `inputs`, shape
+    (n,) each: F = n . (qfrc_bias - qfrc_passive) at rest and m = n' M n, n the constraint
+    null vector scaled to 1 on the input (virtual work along the one admissible motion).
+    The null vectors of all poses come from one batched SVD."""
+    data = mujoco.MjData(model)
+    adr, qpos = pose_qpos(model, meta, chain, inputs)
+    jacs, bias, mass = [], [], []
+    full = np.zeros((model.nv, model.nv))
+    for q in qpos:
+        data.qpos[:] = model.qpos0
+        data.qpos[adr] = q
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(model, data)
+        jacs.append(equality_jacobian(model, data))
+        bias.append(data.qfrc_bias - data.qfrc_passive)
+        mujoco.mj_fullM(model, data, full)  # MuJoCo 4 signature: (m, d, dst)
+        mass.append(full.copy())
+    _, null = mobilities_and_null_vectors(np.stack(jacs))
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    null = null / null[:, int(model.jnt_dofadr[jid])][:, None]
+    load = np.einsum("kv,kv->k", null, np.stack(bias))
+    inertia = np.einsum("kv,kvw,kw->k", null, np.stack(mass), null)
+    return np.asarray(load, dtype=np.float64), np.asarray(inertia, dtype=np.float64)
+
+
+def holding_gains(
+    inputs: FloatArray, load: FloatArray, inertia: FloatArray, m_ref: float, dt: float
+) -> ServoGains:
+    """The gains of the module docstring from the load and inertia at `inputs` (sorted),
+    `m_ref` the effective inertia at the reference pose (the initial one), at timestep dt."""
+    stiffness = float(np.max(np.abs(np.gradient(load, inputs)))) if len(inputs) > 1 else 0.0
+    w = max(2 * math.pi * SERVO_HZ, math.sqrt(LOAD_STIFFNESS_MARGIN * stiffness / m_ref))
+    m_min = float(np.min(inertia, initial=m_ref))
+    kp = min(m_ref * w * w, m_min * (OMEGA_DT_MAX / dt) ** 2)
+    kv = min(2 * SERVO_ZETA * m_ref * w, 2 * SERVO_ZETA * m_min * OMEGA_DT_MAX / dt)
+    return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness)
+
+
+def holding_timestep(gains: ServoGains, dt: float) -> float:
+    """The timestep [s] at which the servo the load needs keeps its stability bound: `dt`
+    when it does already, else OMEGA_DT_MAX / omega_needed rounded down to two significant
+    digits (a chain of 1 mm falls over in ~4 ms: a step of 1 ms cannot hold it)."""
+    if gains.omega_needed * dt <= OMEGA_DT_MAX:
+        return dt
+    step = OMEGA_DT_MAX / gains.omega_needed
+    exponent = math.floor(math.log10(step)) - 1
+    return math.floor(step / 10.0**exponent) * 10.0**exponent
+
+
+def servo_gains(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], stroke: tuple[float, float]
+) -> ServoGains:
+    """The gains of a servo on `meta`'s input joint over `stroke` (module docstring), at the
+    model's timestep; the reference inertia at the initial input."""
+    lo, hi = stroke
+    inputs = np.unique(np.append(np.linspace(lo, hi, LOAD_POINTS), meta.initial_input))
+    load, inertia = static_load(model, meta, chain, inputs)
+    m_ref = float(inertia[int(np.argmin(np.abs(inputs - meta.initial_input)))])
+    return holding_gains(inputs, load, inertia, m_ref, float(model.opt.timestep))
