@@ -64,12 +64,18 @@ class ServoGains(NamedTuple):
 
 
 def static_load(
-    model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], inputs: FloatArray
+    model: mujoco.MjModel,
+    meta: ModelMetadata,
+    chain: Chain[Any],
+    inputs: FloatArray,
+    *,
+    joint: str | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """(load, effective inertia) on the input joint at the analytic poses of `inputs`, shape
-    (n,) each: F = n . (qfrc_bias - qfrc_passive) at rest and m = n' M n, n the constraint
-    null vector scaled to 1 on the input (virtual work along the one admissible motion).
-    The null vectors of all poses come from one batched SVD."""
+    """(load, effective inertia) on `joint` (default: the input joint) at the analytic poses
+    of `inputs` on `meta`'s branch, shape (n,) each: F = n . (qfrc_bias - qfrc_passive) at
+    rest and m = n' M n, n the constraint null vector scaled to 1 on that joint's dof
+    (virtual work along the one admissible motion). The null vectors of all poses come from
+    one batched SVD."""
     data = mujoco.MjData(model)
     adr, qpos = pose_qpos(model, meta, chain, inputs)
     jacs, bias, mass = [], [], []
@@ -84,7 +90,7 @@ def static_load(
         mujoco.mj_fullM(model, data, full)  # MuJoCo 4 signature: (m, d, dst)
         mass.append(full.copy())
     _, null = mobilities_and_null_vectors(np.stack(jacs))
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, meta.input_joint)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint or meta.input_joint)
     null = null / null[:, int(model.jnt_dofadr[jid])][:, None]
     load = np.einsum("kv,kv->k", null, np.stack(bias))
     inertia = np.einsum("kv,kvw,kw->k", null, np.stack(mass), null)
@@ -92,15 +98,23 @@ def static_load(
 
 
 def holding_gains(
-    inputs: FloatArray, load: FloatArray, inertia: FloatArray, m_ref: float, dt: float
+    inputs: FloatArray,
+    load: FloatArray,
+    inertia: FloatArray,
+    m_ref: float,
+    dt: float,
+    *,
+    hz: float = SERVO_HZ,
+    zeta: float = SERVO_ZETA,
 ) -> ServoGains:
     """The gains of the module docstring from the load and inertia at `inputs` (sorted),
-    `m_ref` the effective inertia at the reference pose (the initial one), at timestep dt."""
+    `m_ref` the effective inertia at the reference pose (the initial one), at timestep dt;
+    `hz`, `zeta`: the lowest natural frequency and the damping ratio."""
     stiffness = float(np.max(np.abs(np.gradient(load, inputs)))) if len(inputs) > 1 else 0.0
-    w = max(2 * math.pi * SERVO_HZ, math.sqrt(LOAD_STIFFNESS_MARGIN * stiffness / m_ref))
+    w = max(2 * math.pi * hz, math.sqrt(LOAD_STIFFNESS_MARGIN * stiffness / m_ref))
     m_min = float(np.min(inertia, initial=m_ref))
     kp = min(m_ref * w * w, m_min * (OMEGA_DT_MAX / dt) ** 2)
-    kv = min(2 * SERVO_ZETA * m_ref * w, 2 * SERVO_ZETA * m_min * OMEGA_DT_MAX / dt)
+    kv = min(2 * zeta * m_ref * w, 2 * zeta * m_min * OMEGA_DT_MAX / dt)
     return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness)
 
 

@@ -14,29 +14,36 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import cast
+from typing import NamedTuple, cast
 
 import mujoco
 import numpy as np
 
 from analytic.cylinder_crank import CylinderCrank
-from mjcf.constraints import effective_inertia
-from mjcf.metadata import ModelMetadata
+from mjcf.metadata import JointMap, ModelMetadata
+from mjcf.servo import holding_gains, static_load
 from sim_validate import drawing
 from sim_validate.compare import SETTLE_TIME, joint_columns, pair, pairing_rule
-from sim_validate.instrument import instrument
+from sim_validate.instrument import Instrumented, instrument
 from sim_validate.plan import rate_bound
 from sim_validate.scenario import Scenario
-from sim_validate.simulate import configured, simulate_batch
+from sim_validate.simulate import Trajectory, configured, simulate_batch
 from sim_validate.subject import Subject
 from sim_validate.trace import BoolArray, FloatArray, RateTrace, Trace, true_runs
 from sim_validate.verdict import Verdict
 
-# Natural frequency [Hz] and damping ratio of the crank servo, from the effective inertia
-# of the whole mechanism about the crank at its initial pose: stiff enough to follow the
-# profile, soft enough for explicit Euler at dt = 1 ms (kp dt^2 / I ~ 6e-4).
+# Lowest natural frequency [Hz] and damping ratio of the crank servo, from the effective
+# inertia of the whole mechanism about the crank at its initial pose (mjcf.servo: stiffer
+# where the static load's gradient asks for it, within the stability bound on w dt). Fed
+# the static load along the planned angles, as the stroke's drive: without it a 1 cm crank
+# sagged 1.3 rad short of the dead centre and a 10 cm one reversed twice.
 CRANK_SERVO_HZ = 4.0
 CRANK_SERVO_DAMPING = 0.7
+
+# Crank angles over the sweep at which the static load on the crank is evaluated (then
+# interpolated): it varies smoothly, and stays finite through the dead centre (there the
+# cylinder stands still: the crank carries its own weight).
+CRANK_LOAD_POINTS = 33
 
 # Relative error of s_dot against ds/d theta2 * theta2_dot (normalised by the peak |s_dot|):
 # the same floor and faults as the dynamics verdict (bundled cylinder crank: see README).
@@ -46,16 +53,19 @@ DEAD_CENTRE_RATE_TOL = 1e-4
 # The crank-driven run tolerates more than the stroke: measured on the bundled cylinder crank
 # at dt = 1 ms, peak crank rate 2.7 / 5.5 / 11 / 22 rad/s gave rate errors 1.5e-6 / 2.9e-6 /
 # 1.2e-5 / 4.7e-5 and the throw's peak 22 rad/s short of the dead-centre throw by 2.8e-5 m
-# (> EXTREMUM_TOL): 2x the bound (5.2 rad/s at 1 ms) keeps both a decade inside.
+# (4.6e-5 of its throw range): 2x the bound (5.2 rad/s at 1 ms) keeps both a decade inside.
 RATE_BOUND_USE = 2.0
 
 # The reversal of s_dot must fall within this many timesteps of the crank crossing pi;
 # measured on the bundled cylinder crank: 1.2e-7 s apart (1e-4 dt) at dt = 1 ms.
 REVERSAL_TOL_STEPS = 1.0
 
-# |s_max(simulated) - s(theta2 = pi)| [m]: the closure's compliance under load. Measured on
-# the bundled cylinder crank: 1.7e-6 m. A link 1 % too long moves s_max by >= 3e-3 m.
-EXTREMUM_TOL = 1e-5
+# |s_max(simulated) - s(theta2 = pi)| over the chain's throw range (between its dead
+# centres): the closure's compliance under load, relative so that it holds at every size.
+# Measured on the bundled cylinder crank scaled by 1e-3 .. 1e2 (a throw range of 0.6 mm
+# .. 60 m): <= 2.8e-6 (1.7e-6 m of 0.6 m on the bundled model; 9.8e-5 m of 60 m at x100).
+# A link 1 % too long moves s_max by >= 3e-3 m of 0.6 m (5e-3).
+EXTREMUM_TOL = 1e-4
 
 # Sign changes of s_dot are searched over the crank's main sweep only: the longest run of
 # samples where |theta2_dot| is above this fraction of its peak (at rest, at the start and
@@ -108,20 +118,96 @@ def crank_scenario(scenario: Scenario, model: mujoco.MjModel, travel: float) -> 
     return scenario if needed <= scenario.duration else replace(scenario, duration=needed)
 
 
-def crank_driven(spec: mujoco.MjSpec, meta: ModelMetadata, crank_joint: str) -> mujoco.MjSpec:
+def crank_angles(theta0: float, dead: float) -> FloatArray:
+    """CRANK_LOAD_POINTS crank angles over the sweep theta0 -> 2 dead - theta0, sorted."""
+    lo, hi = sorted((theta0, 2 * dead - theta0))
+    return np.linspace(lo, hi, CRANK_LOAD_POINTS)
+
+
+def crank_load(
+    model: mujoco.MjModel, meta: ModelMetadata, chain: CylinderCrank, angles: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(static load, effective inertia) about the crank joint at crank angles `angles`
+    (`mjcf.servo.static_load`): past the dead centre the pose is the other branch's at the
+    same throw (the crank angle the same modulo 2 pi)."""
+    crank = meta.joint_for(chain.output_name).joint
+    dead = meta.branch * math.pi
+    past = (angles - dead) * meta.branch > 0
+    load, inertia = np.zeros_like(angles), np.zeros_like(angles)
+    for mask, branch in ((~past, meta.branch), (past, -meta.branch)):
+        if mask.any():
+            pose_meta = replace(meta, branch=branch)
+            load[mask], inertia[mask] = static_load(
+                model, pose_meta, chain, chain.throw(angles[mask]), joint=crank
+            )
+    return load, inertia
+
+
+def crank_driven(
+    spec: mujoco.MjSpec, meta: ModelMetadata, chain: CylinderCrank, *, timestep: float
+) -> tuple[mujoco.MjSpec, tuple[FloatArray, FloatArray]]:
     """`spec` (changed: pass a copy) with the input actuator removed and a position servo on
-    the crank, its gains set from the mechanism's effective inertia about the crank."""
+    the crank, its gains from the mechanism's effective inertia and static load about the
+    crank over the sweep (`mjcf.servo.holding_gains`) at `timestep`; and the load (angles,
+    load) for the feed-forward."""
+    crank_joint = meta.joint_for(chain.output_name).joint
     spec.delete(spec.actuator(meta.actuator))
     probe = spec.compile()
-    data = mujoco.MjData(probe)
-    mujoco.mj_forward(probe, data)
-    inertia = effective_inertia(probe, data, joint_columns(probe, crank_joint)[1])
-    omega = 2 * np.pi * CRANK_SERVO_HZ
+    theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
+    angles = crank_angles(theta0, meta.branch * math.pi)
+    load, inertia = crank_load(probe, meta, chain, angles)
+    m_ref = float(inertia[int(np.argmin(np.abs(angles - theta0)))])
+    gains = holding_gains(
+        angles, load, inertia, m_ref, timestep, hz=CRANK_SERVO_HZ, zeta=CRANK_SERVO_DAMPING
+    )
     act = spec.add_actuator(
         name="sim_validate:crank_servo", target=crank_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
     )
-    act.set_to_position(kp=inertia * omega**2, kv=2 * CRANK_SERVO_DAMPING * inertia * omega)
-    return spec
+    act.set_to_position(kp=gains.kp, kv=gains.kv)
+    return spec, (angles, load)
+
+
+class CrankRun(NamedTuple):
+    """The crank-driven run, its paired samples read as the chain's coordinates."""
+
+    instrumented: Instrumented
+    scenario: Scenario  # lengthened where the rate bound asked (crank_scenario)
+    traj: Trajectory
+    t: FloatArray  # paired sample times [s]
+    theta2: FloatArray  # [rad]
+    theta2dot: FloatArray  # [rad/s]
+    s: FloatArray  # [m]
+    sdot: FloatArray  # [m/s]
+    predicted: FloatArray  # ds/dtheta2 * theta2_dot [m/s]
+    err: FloatArray  # (sdot - predicted) / peak |sdot|
+
+
+def crank_run(subject: Subject, scenario: Scenario) -> CrankRun:
+    """Simulate the crank driven through its dead centre (module docstring)."""
+    meta = subject.meta
+    chain = cast(CylinderCrank, subject.chain)  # the scenario of the cylinder crank's record
+    crank, slide = meta.joint_for(chain.output_name), meta.joint(meta.input_joint)
+    driven, load = crank_driven(subject.spec.copy(), meta, chain, timestep=scenario.dt)
+    instrumented = instrument(driven)
+    model = configured(instrumented.model, timestep=scenario.dt, gravity=scenario.gravity)
+    theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
+    dead = meta.branch * math.pi
+    scenario = crank_scenario(scenario, model, 2 * (dead - theta0))
+    ctrl = crank_controls(model, scenario, crank, (theta0, 2 * dead - theta0), load)
+    (traj,) = simulate_batch([model], [ctrl])
+    paired = pair(traj.time, traj.qpos, traj.qvel, pairing_rule(model))
+    qc, dc = joint_columns(model, crank.joint)
+    qs, ds = joint_columns(model, slide.joint)
+    theta2 = crank.analytic(paired.qpos[:, qc])
+    theta2dot = crank.sign * paired.qvel[:, dc]
+    sdot = slide.sign * paired.qvel[:, ds]
+    predicted = chain.throw_rate(theta2) * theta2dot
+    peak = float(np.max(np.abs(sdot[paired.time >= SETTLE_TIME]), initial=0.0))
+    err = (sdot - predicted) / (peak if peak > 0 else 1.0)
+    s = slide.analytic(paired.qpos[:, qs])
+    return CrankRun(
+        instrumented, scenario, traj, paired.time, theta2, theta2dot, s, sdot, predicted, err
+    )
 
 
 def dead_centre_run(
@@ -130,76 +216,23 @@ def dead_centre_run(
     """Drive the crank through theta2 = branch * pi and judge the reversal of s_dot.
     `scenario` is resolved (its timestep set); `upstream`: the cause of an earlier failed
     verdict, which a failure here then shares."""
-    meta, name = subject.meta, subject.name
-    chain = cast(CylinderCrank, subject.chain)  # the scenario of the cylinder crank's record
-    crank = meta.joint_for(chain.output_name)
-    slide = meta.joint(meta.input_joint)
-    instrumented = instrument(crank_driven(subject.spec.copy(), meta, crank.joint))
-    model = configured(instrumented.model, timestep=scenario.dt, gravity=scenario.gravity)
-    theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
-    dead = meta.branch * math.pi
-    scenario = crank_scenario(scenario, model, 2 * (dead - theta0))
-    reference = crank_profile(theta0, 2 * dead - theta0, scenario)
-    aid = model.nu - 1  # the servo just added
-    ctrl = np.zeros((scenario.nstep, model.nu))
-    ctrl[:, aid] = crank.qpos_of(reference)
-    (traj,) = simulate_batch([model], [ctrl])
-    paired = pair(traj.time, traj.qpos, traj.qvel, pairing_rule(model))
-    qc, dc = joint_columns(model, crank.joint)
-    qs, ds = joint_columns(model, slide.joint)
-    theta2 = crank.analytic(paired.qpos[:, qc])
-    theta2dot = crank.sign * paired.qvel[:, dc]
-    s = slide.analytic(paired.qpos[:, qs])
-    sdot = slide.sign * paired.qvel[:, ds]
-    predicted = chain.throw_rate(theta2) * theta2dot
-    t = paired.time
-    judged = t >= SETTLE_TIME  # the start-up transient, as in every scenario
-    peak = float(np.max(np.abs(sdot[judged]), initial=0.0))
-    err = (sdot - predicted) / (peak if peak > 0 else 1.0)
-    error = float(np.max(np.abs(err[judged]), initial=0.0))
-    dt = scenario.dt
-
-    t_cross = _crossing_time(t, theta2 - dead)
-    moving = _main_run(np.abs(theta2dot) >= MOVING_FRACTION * np.max(np.abs(theta2dot)))
-    sign = np.sign(sdot[moving])
-    reversals = int(np.count_nonzero(np.diff(sign) != 0))
-    t_rev = _crossing_time(t[moving], sdot[moving])
-    s_dead = float(chain.throw(dead))
-    findings: list[str] = []
-    crossed = math.isfinite(t_cross)
-    if reversals != 1:
-        findings.append(
-            f"s_dot changed sign {reversals} times while the crank moved; expected "
-            "exactly once, at the dead centre"
-        )
-    if not crossed:
-        findings.append(
-            f"the crank never crossed theta2 = {dead:+.4f} rad (it reached "
-            f"{float(np.max(np.abs(theta2))):.4f} rad): nothing was judged at the dead centre; "
-            "check the crank joint's range"
-        )
-    elif abs(t_rev - t_cross) > REVERSAL_TOL_STEPS * dt:
-        findings.append(
-            f"s_dot reversed at t = {t_rev:.6g} s but the crank crossed theta2 = "
-            f"{dead:+.4f} rad at t = {t_cross:.6g} s (tolerance "
-            f"{REVERSAL_TOL_STEPS:g} dt)"
-        )
-    extremum = abs(float(np.max(s)) - s_dead)
-    if extremum > EXTREMUM_TOL:
-        findings.append(
-            f"s peaked at {np.max(s):.9g} m, the dead-centre throw is {s_dead:.9g} m "
-            f"(|difference| {extremum:.3g} m > {EXTREMUM_TOL:g} m)"
-        )
+    chain = cast(CylinderCrank, subject.chain)
+    run = crank_run(subject, scenario)
+    dead = subject.meta.branch * math.pi
+    judged = run.t >= SETTLE_TIME  # the start-up transient, as in every scenario
+    error = float(np.max(np.abs(run.err[judged]), initial=0.0))
+    findings, figures = _findings(chain, run, dead)
     if error > DEAD_CENTRE_RATE_TOL:
         findings.append(
             f"s_dot disagrees with ds/dtheta2 * theta2_dot by {error:.3g} of its "
             f"peak (tolerance {DEAD_CENTRE_RATE_TOL:g})"
         )
+    crossed = math.isfinite(figures["crossing_time"])
     cause = None if not findings else ("coverage" if not crossed else upstream or "integration")
     if cause == "integration" and upstream is None:
         findings.append(
             "the closures and the analytic chain agreed on the stroke; the crank passing the "
-            f"dead centre at {float(np.max(np.abs(theta2dot))):.3g} rad/s is what the "
+            f"dead centre at {float(np.max(np.abs(run.theta2dot))):.3g} rad/s is what the "
             "integrator does not resolve: reduce the timestep"
         )
     verdict = Verdict(
@@ -209,33 +242,80 @@ def dead_centre_run(
         DEAD_CENTRE_RATE_TOL,
         "relative",
         tuple(findings),
-        {
-            "crossing_time": t_cross,
-            "reversal_time": t_rev,
-            "reversals": reversals,
-            "s_max_simulated": float(np.max(s)),
-            "s_dead_centre": s_dead,
-            "extremum_error_m": extremum,
-            "timestep": dt,
-            "duration": scenario.duration,
-        },
+        {**figures, "timestep": run.scenario.dt, "duration": run.scenario.duration},
         cause,
         {"judged_samples": int(judged.sum()), "crossed": crossed},
     )
+    return verdict, _trace(subject, run)
+
+
+def _findings(
+    chain: CylinderCrank, run: CrankRun, dead: float
+) -> tuple[list[str], dict[str, float]]:
+    """What is wrong with the reversal and the peak of s (findings), and the figures."""
+    t, theta2, s, sdot = run.t, run.theta2, run.s, run.sdot
+    t_cross = _crossing_time(t, theta2 - dead)
+    speed = np.abs(run.theta2dot)
+    moving = _main_run(speed >= MOVING_FRACTION * np.max(speed))
+    reversals = int(np.count_nonzero(np.diff(np.sign(sdot[moving])) != 0))
+    t_rev = _crossing_time(t[moving], sdot[moving])
+    s_dead = float(chain.throw(dead))
+    findings: list[str] = []
+    if reversals != 1:
+        findings.append(
+            f"s_dot changed sign {reversals} times while the crank moved; expected "
+            "exactly once, at the dead centre"
+        )
+    if not math.isfinite(t_cross):
+        findings.append(
+            f"the crank never crossed theta2 = {dead:+.4f} rad (it reached "
+            f"{float(np.max(np.abs(theta2))):.4f} rad, the plan {abs(2 * dead - theta2[0]):.4f} "
+            "rad): nothing was judged at the dead centre; the crank servo did not carry the "
+            "mechanism over it (its gains, or a load it cannot hold)"
+        )
+    elif abs(t_rev - t_cross) > REVERSAL_TOL_STEPS * run.scenario.dt:
+        findings.append(
+            f"s_dot reversed at t = {t_rev:.6g} s but the crank crossed theta2 = "
+            f"{dead:+.4f} rad at t = {t_cross:.6g} s (tolerance {REVERSAL_TOL_STEPS:g} dt)"
+        )
+    throw_range = float(np.ptp(chain.input_range()))
+    extremum = abs(float(np.max(s)) - s_dead) / throw_range
+    if extremum > EXTREMUM_TOL:
+        findings.append(
+            f"s peaked at {np.max(s):.9g} m, the dead-centre throw is {s_dead:.9g} m "
+            f"(|difference| {extremum * throw_range:.3g} m, {extremum:.3g} of the throw range "
+            f"{throw_range:.6g} m > {EXTREMUM_TOL:g})"
+        )
+    figures = {
+        "crossing_time": t_cross,
+        "reversal_time": t_rev,
+        "reversals": reversals,
+        "s_max_simulated": float(np.max(s)),
+        "s_dead_centre": s_dead,
+        "extremum_error_m": extremum * throw_range,
+        "extremum_error": extremum,
+    }
+    return findings, figures
+
+
+def _trace(subject: Subject, run: CrankRun) -> Trace:
+    chain, slide = subject.chain, subject.meta.joint(subject.meta.input_joint)
+    instrumented, traj = run.instrumented, run.traj
     positions = instrumented.positions(traj.sensordata)  # row k sensed at state k
-    residual = instrumented.loop_residual(positions)
     drawn = drawing.draw(instrumented, traj.time[:-1], traj.qpos[:-1])
-    trace = Trace(
-        name=name,
+    return Trace(
+        name=subject.name,
         scenario="dead-centre",
-        time=t,
+        time=run.t,
         input_name=chain.output_name,
         input_unit="rad",
-        x=theta2,
-        xdot=theta2dot,
-        rates=(RateTrace(chain.input_name, slide.joint, "m/s", sdot, predicted, err),),
-        residual=residual,
-        excluded=np.zeros(len(t), dtype=bool),
+        x=run.theta2,
+        xdot=run.theta2dot,
+        rates=(
+            RateTrace(chain.input_name, slide.joint, "m/s", run.sdot, run.predicted, run.err),
+        ),
+        residual=instrumented.loop_residual(positions),
+        excluded=np.zeros(len(run.t), dtype=bool),
         frame_time=drawn.frame_time,
         points=drawn.points,
         links=drawn.links,
@@ -243,7 +323,26 @@ def dead_centre_run(
         shapes=drawn.shapes,
         pins=drawn.pins,
     )
-    return verdict, trace
+
+
+def crank_controls(
+    model: mujoco.MjModel,
+    scenario: Scenario,
+    crank: JointMap,
+    ends: tuple[float, float],
+    load: tuple[FloatArray, FloatArray],
+) -> FloatArray:
+    """Controls (nstep, nu) of the crank servo (the last actuator), the rest zero: the
+    planned angle, its rate through kv / kp, and the static load along the planned angles
+    (`load`: angles, load about the crank joint) over kp, as the stroke's drive does."""
+    aid = model.nu - 1
+    kp, kv = float(model.actuator_gainprm[aid, 0]), -float(model.actuator_biasprm[aid, 2])
+    reference = crank_profile(*ends, scenario)
+    rate = np.gradient(reference, scenario.dt)
+    held = np.interp(reference, *load) if scenario.gravity else 0.0 * reference
+    ctrl = np.zeros((scenario.nstep, model.nu))
+    ctrl[:, aid] = crank.qpos_of(reference) + (kv * crank.sign * rate + held) / kp
+    return ctrl
 
 
 def _main_run(mask: BoolArray) -> BoolArray:
