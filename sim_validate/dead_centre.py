@@ -311,9 +311,7 @@ def _trace(subject: Subject, run: CrankRun) -> Trace:
         input_unit="rad",
         x=run.theta2,
         xdot=run.theta2dot,
-        rates=(
-            RateTrace(chain.input_name, slide.joint, "m/s", run.sdot, run.predicted, run.err),
-        ),
+        rates=(RateTrace(chain.input_name, slide.joint, "m/s", run.sdot, run.predicted, run.err),),
         residual=instrumented.loop_residual(positions),
         excluded=np.zeros(len(run.t), dtype=bool),
         frame_time=drawn.frame_time,

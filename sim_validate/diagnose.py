@@ -16,9 +16,11 @@ import numpy as np
 
 from analytic.chain import Chain
 from mjcf.builder import SOLIMP, SOLREF
-from mjcf.constraints import equality_jacobian, nonzero_rows
+from mjcf.constraints import effective_inertia, equality_jacobian, nonzero_rows
 from mjcf.metadata import ModelMetadata
+from mjcf.servo import LOAD_STIFFNESS_MARGIN
 from sim_validate.compare import Comparison, Paired, analytic_ratio, joint_columns
+from sim_validate.trace import FloatArray
 
 # The causes a failed verdict names, and what each asks the author to change.
 CAUSES: dict[str, str] = {
@@ -36,6 +38,9 @@ CAUSES: dict[str, str] = {
     "velocity beyond any mechanism's)",
     "branch-change": "the mechanism passed a singular configuration and carried on in the "
     "other assembly mode",
+    "tracking": "the output did not follow the planned motion (a servo too soft for the "
+    "load it holds, or a drive that cannot command the plan): the verdict would judge "
+    "another motion than planned",
 }
 
 # Of the rate error, the share the soft closure explains above which compliance is the
@@ -137,4 +142,60 @@ def implicit_damping(model: mujoco.MjModel) -> str:
         f"joints ({named}) but solves the loop closures without it, so each step leaves the "
         'closure in proportion to that damping: use integrator="Euler", less damping, or '
         "a smaller timestep"
+    )
+
+
+# Explicit Euler's stability bound for a servo on effective inertia m (kv explicit):
+# m x'' = -kp x - kv x' is stable iff kv dt / m < 2 - kp dt^2 / (2 m) (mjcf.servo).
+EULER_DAMPING_LIMIT = 2.0
+
+
+def servo_instability(model: mujoco.MjModel, meta: ModelMetadata, actuator: str) -> str:
+    """A sentence when the position servo `actuator` on the input breaks explicit Euler's
+    stability bound at the model's timestep (a divergence it drives), "" otherwise (the
+    implicit integrators take its damping implicitly; RK4's bound is wider)."""
+    if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+        return ""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+    if aid < 0:
+        return ""
+    gear2 = float(model.actuator_gear[aid, 0]) ** 2
+    kp = -float(model.actuator_biasprm[aid, 1]) * gear2
+    kv = -float(model.actuator_biasprm[aid, 2]) * gear2
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    _, dof = joint_columns(model, meta.input_joint)
+    mass = effective_inertia(model, data, dof)
+    dt = float(model.opt.timestep)
+    bound = EULER_DAMPING_LIMIT - kp * dt * dt / (2 * mass)
+    if kv <= 0 or mass <= 0 or kv * dt / mass < bound:
+        return ""
+    return (
+        f"actuator {actuator!r} has kv = {kv:.3g} at dt = {dt:g} s on an effective inertia of "
+        f"{mass:.3g}: kv dt / m = {kv * dt / mass:.3g}, above explicit Euler's stability bound "
+        f"{bound:.3g} (2 - kp dt^2 / (2 m), kp = {kp:.3g}); the servo drove the divergence: "
+        f"lower kv below {bound * mass / dt:.3g}, reduce the timestep, or use "
+        'integrator="implicitfast"'
+    )
+
+
+def load_shortfall(
+    model: mujoco.MjModel, actuator: str, load: tuple[FloatArray, FloatArray] | None
+) -> str:
+    """A sentence when the position servo `actuator` is softer than the gradient of the
+    static load it holds along the plan (`load`: inputs, load), "" otherwise: displaced off
+    the plan, the chain's weight then pulls it further faster than the servo pulls it back
+    (mjcf.servo)."""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+    if aid < 0 or load is None or len(load[0]) < 2:
+        return ""
+    kp = -float(model.actuator_biasprm[aid, 1]) * float(model.actuator_gear[aid, 0]) ** 2
+    stiffness = float(np.max(np.abs(np.gradient(load[1], load[0]))))
+    if kp > stiffness:
+        return ""
+    return (
+        f"actuator {actuator!r} cannot hold the mechanism's load: its kp = {kp:.3g} is below "
+        f"the gradient of the static load along the plan, {stiffness:.3g} (gravity and "
+        f"springs), so the chain falls off the planned motion; give it kp above "
+        f"{LOAD_STIFFNESS_MARGIN * stiffness:.3g} (mjcf.servo's rule) or lighten the load"
     )

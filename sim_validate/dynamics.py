@@ -20,13 +20,14 @@ import numpy as np
 
 from analytic.chain import wrap_angle
 from sim_validate import drawing
-from sim_validate.compare import Comparison, Paired, compare, pair, pairing_rule
+from sim_validate.compare import SETTLE_TIME, Comparison, Paired, compare, pair, pairing_rule
 from sim_validate.diagnose import (
-    COMPLIANCE_SHARE,
     STIFF_CLOSURE,
     compliance_share,
     implicit_damping,
+    load_shortfall,
     refsafe_clamp,
+    servo_instability,
 )
 from sim_validate.drive import (
     controls,
@@ -35,12 +36,12 @@ from sim_validate.drive import (
     input_rate_limit,
     joint_shortfall,
 )
-from sim_validate.plan import Plan, plan_drive
+from sim_validate.plan import MAX_STRETCH, Plan, plan_drive
 from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
 from sim_validate.subject import Subject
 from sim_validate.trace import FloatArray, Trace
-from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
+from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict, order_reading
 
 # Coverage: the judged samples must span this fraction of the planned motion's input span
 # (a correct model under the planned drive sweeps 0.99-1.0 of it; a servo saturated by a
@@ -48,6 +49,13 @@ from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict
 # judged (a 2 s run at 1 ms has ~1,980; --duration 0.5 ~480).
 MIN_COVERAGE = 0.9
 MIN_JUDGED_SAMPLES = 200
+
+# Tracking: the primary output may leave the planned motion by this share of the planned
+# excursion before the verdict fails with cause `tracking` (it would judge another motion
+# than planned). Correct builder models of every kind at 1 mm .. 100 m: <= 1.4e-2 (the
+# excavator at 1 mm; 7e-4 .. 1.3e-3 from 3 mm up); a 5 mm cylinder crank whose servo could
+# not hold its weight left the plan by 0.49 of the excursion (0.72 rad).
+TRACKING_TOL = 0.05
 
 # A mapped hinge this far [rad] from its analytic angle at the simulated input, and nearer
 # another branch's, has left the declared branch: on the chain the deviation is the
@@ -154,15 +162,19 @@ def order_of_convergence(error_dt: float, error_half: float) -> float:
 
 
 def coverage_of(run: ScenarioRun, stroke: tuple[float, float]) -> dict[str, Any]:
-    """How much the run judged: samples, and the share of the planned span and of the
-    declared stroke the simulated input swept over them."""
+    """How much the run judged: samples, and the share of the planned span, of the usable
+    stroke (the declared stroke less the plan's fixed margins, `plan.usable_interval`:
+    whatever the plan shrank to) and of the declared stroke the simulated input swept."""
     c = run.comparison
     judged = c.judged if c is not None else np.zeros(0, dtype=bool)
     swept = float(np.ptp(c.x[judged])) if c is not None and judged.any() else 0.0
     planned = run.plan.span[1] - run.plan.span[0]
+    lo, hi = run.plan.usable
+    inside = float(np.ptp(np.clip(c.x[judged], lo, hi))) if swept > 0 and c is not None else 0.0
     return {
         "judged_samples": int(judged.sum()),
         "planned_fraction": swept / planned if planned > 0 else 0.0,
+        "usable_fraction": inside / (hi - lo) if hi > lo else 0.0,
         "stroke_fraction": swept / (stroke[1] - stroke[0]),
     }
 
@@ -193,12 +205,13 @@ def dynamics_verdict(
     geometry or kinematics verdict, which then explains a rate disagreement too."""
     for r in (run, half):
         if r.trajectory.diverged_at is not None:
-            return _diverged(r)
+            return _diverged(subject, r)
     assert run.comparison is not None and half.comparison is not None
     c = run.comparison
     err, err_half = c.error, half.comparison.error
     order = order_of_convergence(err, err_half)
     coverage = coverage_of(run, subject.meta.stroke)
+    tracking = tracking_of(subject, run)
     details: dict[str, Any] = {
         "order": order,
         "error_half_dt": err_half,
@@ -207,15 +220,15 @@ def dynamics_verdict(
         "excluded_settling_samples": int(c.settling.sum()),
         "per_output": c.per_output(),
         "max_loop_residual": float(np.max(run.trace.residual, initial=0.0)),
-        "tracking": tracking_of(subject, run),
+        "tracking": tracking,
         "plan": run.plan.to_json(),
         "drive": subject.drive.to_json(),
     }
-    findings, cause = _failure(subject, run, coverage, order, upstream)
+    findings, cause = _failure(subject, run, coverage, tracking, upstream)
     if cause == "compliance-or-integration":
         share = compliance_share(run.model, subject.meta, subject.chain, run.paired, c)
         details["compliance_share"] = share
-        findings, cause = _rate_failure(subject, run, order, share)
+        findings, cause = _rate_failure(run, order, share)
     return Verdict(
         "dynamics",
         cause is None,
@@ -229,24 +242,33 @@ def dynamics_verdict(
     )
 
 
-def _diverged(r: ScenarioRun) -> Verdict:
+def _diverged(subject: Subject, r: ScenarioRun) -> Verdict:
     k = r.trajectory.diverged_at or 0
     t = k * r.scenario.dt
+    servo = servo_instability(r.model, subject.meta, subject.drive.actuator)
+    finding = (
+        f"the simulation diverged at t = {t:.4g} s (step {k}, dt = {r.scenario.dt:g} s): "
+        f"NaN, a bad acceleration reset or |qvel| > {DIVERGED_QVEL:g}; "
+    ) + (
+        servo
+        or "reduce the timestep, or stiffen the loop closures less (their solref time "
+        "constant must stay above ~2 dt)"
+    )
     return Verdict(
         "dynamics",
         False,
         math.inf,
         DYNAMICS_TOL,
         "relative",
-        (
-            f"the simulation diverged at t = {t:.4g} s (step {k}, dt = {r.scenario.dt:g} s): "
-            f"NaN, a bad acceleration reset or |qvel| > {DIVERGED_QVEL:g}; reduce the "
-            "timestep, or stiffen the loop closures less (their solref time constant must "
-            "stay above ~2 dt)",
-        ),
-        {"diverged_at_step": k, "diverged_at_time": t, "order": None},
+        (finding,),
+        {"diverged_at_step": k, "diverged_at_time": t, "order": None, "servo_driven": bool(servo)},
         "divergence",
-        {"judged_samples": 0, "planned_fraction": 0.0, "stroke_fraction": 0.0},
+        {
+            "judged_samples": 0,
+            "planned_fraction": 0.0,
+            "usable_fraction": 0.0,
+            "stroke_fraction": 0.0,
+        },
     )
 
 
@@ -254,14 +276,16 @@ def _failure(
     subject: Subject,
     run: ScenarioRun,
     coverage: dict[str, Any],
-    order: float,
+    tracking: dict[str, float],
     upstream: str | None,
 ) -> tuple[list[str], str | None]:
     """(findings, cause) of everything but the rate error's own cause, which is marked
-    "compliance-or-integration" for `_rate_failure` to measure."""
+    "compliance-or-integration" for `_rate_failure` to measure. In order: an actuator that
+    cannot hold the load or command the plan, a branch left, too little judged, a plan not
+    followed, a rate error."""
     c = run.comparison
     assert c is not None
-    t = run.trace.time
+    held = load_shortfall(run.model, subject.drive.actuator, run.plan.load)
     shortfalls = [
         s
         for s in (
@@ -271,39 +295,27 @@ def _failure(
         )
         if s
     ]
-    switched = (c.pose_deviation > BRANCH_TOL) & (c.other_branch_deviation < c.pose_deviation)
-    left = np.flatnonzero(c.outside | switched)
-    if left.size:
-        k = int(left[0])
-        what = (
-            "left the range over which the chain assembles"
-            if c.outside[k]
-            else (
-                f"left the declared branch (a hinge {c.pose_deviation[k]:.3g} rad from its "
-                "analytic angle)"
-            )
+    left = _left_branch(subject, run)
+    followed = tracking["relative"] <= TRACKING_TOL
+    if held and (left or not followed):
+        return [held, *([left] if left else [])], "tracking"
+    if left:  # an actuator that could not follow the plan is the cause
+        return (
+            ([*shortfalls, left], "coverage")
+            if shortfalls
+            else ([left], upstream or "branch-change")
         )
-        left_finding = (
-            f"the mechanism {what} at t = {t[k]:.4g} s ({left.size} samples), at input "
-            f"{c.x[k]:.6g} {subject.chain.input_unit}: it passed a singular configuration "
-            "(keep the stroke clear of the dead centres, or stiffen the servo)"
-        )
-        if shortfalls:  # the actuator could not follow the plan: that is the cause
-            return [*shortfalls, left_finding], "coverage"
-        return [left_finding], upstream or "branch-change"
-    if (
-        coverage["planned_fraction"] < MIN_COVERAGE
-        or coverage["judged_samples"] < MIN_JUDGED_SAMPLES
-    ):
-        shortfalls.append(
-            f"the input swept {coverage['planned_fraction']:.0%} of the planned motion "
-            f"({coverage['stroke_fraction']:.0%} of the declared stroke) over "
-            f"{coverage['judged_samples']} judged samples; at least {MIN_COVERAGE:.0%} over "
-            f"{MIN_JUDGED_SAMPLES} are needed for a verdict: check the actuator's gear, "
-            "ctrlrange and gains and the input joint's range"
-        )
-    if shortfalls:
-        return shortfalls, "coverage"
+    short = _coverage_shortfall(run, coverage)
+    if short or shortfalls:
+        return [*shortfalls, *([short] if short else [])], "coverage"
+    if not followed:
+        return [
+            f"the output {subject.chain.output_name} left the planned motion by "
+            f"{tracking['max_output_error']:.3g} {subject.chain.output_unit}, "
+            f"{tracking['relative']:.3g} of the planned excursion (tolerance {TRACKING_TOL:g}): "
+            "the verdict would judge another motion than planned; check the drive's gains "
+            "and the load it holds"
+        ], "tracking"
     if c.error > DYNAMICS_TOL:
         if upstream is not None:
             return [
@@ -313,6 +325,72 @@ def _failure(
             ], upstream
         return [], "compliance-or-integration"
     return [], None
+
+
+def _left_branch(subject: Subject, run: ScenarioRun) -> str:
+    """Where the mechanism left its branch or its range ("" when it did not)."""
+    c = run.comparison
+    assert c is not None
+    switched = (c.pose_deviation > BRANCH_TOL) & (c.other_branch_deviation < c.pose_deviation)
+    left = np.flatnonzero(c.outside | switched)
+    if not left.size:
+        return ""
+    k = int(left[0])
+    what = (
+        "left the range over which the chain assembles"
+        if c.outside[k]
+        else (
+            f"left the declared branch (a hinge {c.pose_deviation[k]:.3g} rad from its "
+            "analytic angle)"
+        )
+    )
+    return (
+        f"the mechanism {what} at t = {run.trace.time[k]:.4g} s ({left.size} samples), at "
+        f"input {c.x[k]:.6g} {subject.chain.input_unit}: it passed a singular configuration "
+        "(keep the stroke clear of the dead centres, or stiffen the servo)"
+    )
+
+
+def _coverage_shortfall(run: ScenarioRun, coverage: dict[str, Any]) -> str:
+    """Why the run judged too little ("" when it judged enough): under MIN_COVERAGE of the
+    planned motion or of the usable stroke, or under MIN_JUDGED_SAMPLES samples. A plan
+    that shrank under the rate bound names the duration that would judge all of it."""
+    enough = (
+        coverage["planned_fraction"] >= MIN_COVERAGE
+        and coverage["usable_fraction"] >= MIN_COVERAGE
+        and coverage["judged_samples"] >= MIN_JUDGED_SAMPLES
+    )
+    if enough:
+        return ""
+    plan, lo_hi = run.plan, run.plan.usable
+    swept = (
+        f"the input swept {coverage['usable_fraction']:.0%} of the usable stroke "
+        f"[{lo_hi[0]:.6g}, {lo_hi[1]:.6g}] ({coverage['stroke_fraction']:.0%} of the declared "
+        f"stroke, {coverage['planned_fraction']:.0%} of the planned motion) over "
+        f"{coverage['judged_samples']} judged samples; a verdict needs {MIN_COVERAGE:.0%} "
+        f"over at least {MIN_JUDGED_SAMPLES}"
+    )
+    if plan.excursion < MIN_COVERAGE or coverage["judged_samples"] < MIN_JUDGED_SAMPLES:
+        run_needed = max(plan.full_duration, _samples_duration(run))
+        return (
+            f"{swept}: --duration {run.scenario.duration:g} s is too short for the rates dt = "
+            f"{run.scenario.dt:g} s resolves (the plan took {plan.duration:.3g} s, at most "
+            f"{MAX_STRETCH:g}x the duration, and moved over {plan.excursion:.0%} of the usable "
+            f"stroke); --duration {_ceil2(run_needed / MAX_STRETCH)} s or more would judge all "
+            f"of it (a run of {run_needed:.3g} s)"
+        )
+    return f"{swept}: check the actuator's gear, ctrlrange and gains and the input joint's range"
+
+
+def _ceil2(value: float) -> str:
+    """`value` rounded up to two significant digits, as text."""
+    exponent = math.floor(math.log10(value)) - 1
+    return f"{math.ceil(value / 10.0**exponent) * 10.0**exponent:.2g}"
+
+
+def _samples_duration(run: ScenarioRun) -> float:
+    """The duration [s] whose run judges MIN_JUDGED_SAMPLES samples at this timestep."""
+    return SETTLE_TIME + 1.1 * MIN_JUDGED_SAMPLES * run.scenario.dt
 
 
 def _speed_shortfall(subject: Subject, run: ScenarioRun) -> str:
@@ -330,9 +408,12 @@ def _speed_shortfall(subject: Subject, run: ScenarioRun) -> str:
     )
 
 
-def _rate_failure(
-    subject: Subject, run: ScenarioRun, order: float, share: float
-) -> tuple[list[str], str]:
+def _rate_failure(run: ScenarioRun, order: float, share: float) -> tuple[list[str], str]:
+    """(findings, cause) of a rate error above tolerance, from what was measured: an error
+    that does not shrink with the step (order < MIN_CONVERGENCE_ORDER) is the model's
+    compliance; one that does is integration error, whatever share of it the closure's
+    violation carries (that violation shrinks with the step too); a refsafe clamp or an
+    implicit integrator meeting damping named where they apply."""
     c = run.comparison
     assert c is not None
     worst = max(c.rates, key=lambda r: float(np.max(np.abs(r.error[c.judged]), initial=0.0)))
@@ -342,13 +423,13 @@ def _rate_failure(
     )
     clamp = refsafe_clamp(run.model, run.scenario.dt)
     damping = implicit_damping(run.model)
-    if not clamp and ((share >= COMPLIANCE_SHARE and not damping) or order < MIN_CONVERGENCE_ORDER):
+    reading = order_reading(order)
+    if not clamp and order < MIN_CONVERGENCE_ORDER:
         return [
-            f"{head}; the loop closures' own violation explains {share:.0%} of it, and halving "
-            f"the step changes it by 2^-{order:.2f} (an error that does not shrink with the "
-            "step is the model's): constraint compliance, the equalities are too soft for the "
-            f"mechanism; stiffen them, e.g. {STIFF_CLOSURE} (tuned for dt <= 1 ms: scale "
-            "solref's k by 1/dt^2 and b by 1/dt)"
+            f"{head}; halving the step {reading}, and the loop closures' own violation "
+            f"explains {share:.0%} of it: constraint compliance, the equalities are too soft "
+            f"for the mechanism; stiffen them, e.g. {STIFF_CLOSURE} (tuned for dt <= 1 ms: "
+            "scale solref's k by 1/dt^2 and b by 1/dt)"
         ], "compliance"
     why = (
         clamp
@@ -356,9 +437,10 @@ def _rate_failure(
         or (
             f"the peak hinge rate {run.plan.peak_rate:.3g} rad/s exceeds what dt = "
             f"{run.scenario.dt:g} s resolves ({run.plan.rate_bound:.3g} rad/s): lengthen "
-            "--duration or reduce the timestep"
+            f"--duration to {_ceil2(run.plan.full_duration / MAX_STRETCH)} s or more, or reduce "
+            "the timestep"
             if not run.plan.within_bound
-            else f"reduce the timestep (the error shrinks with it: order {order:.2f})"
+            else "reduce the timestep"
         )
     )
-    return [f"{head}; integration error: {why}"], "integration"
+    return [f"{head}; halving the step {reading}: integration error: {why}"], "integration"

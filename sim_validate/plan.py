@@ -15,8 +15,10 @@ The peak rate of every hinge along the plan is bounded so that the integration e
 INTEGRATION_BUDGET (a tenth of the tolerance) below the tolerance: where the scenario's
 duration would ask for more, the plan first takes more time (up to MAX_STRETCH times the
 duration), then shrinks its excursion about the initial pose, down to MIN_EXCURSION of the
-usable stroke (below that the plan says it is out of bounds, and a failing verdict is blamed
-on the integration).
+usable stroke (below that the plan says it is out of bounds). The plan records the duration
+that would keep its whole excursion within the bounds (`full_duration`): the dynamics
+verdict judges how much of the usable stroke the run swept, and one that swept too little
+fails with cause `coverage` naming that duration.
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ import mujoco
 import numpy as np
 
 from analytic.chain import Chain
-from analytic.inverse import output_map
-from mjcf.metadata import ModelMetadata
+from analytic.inverse import OutputMap, output_map
+from mjcf.metadata import JointMap, ModelMetadata
 from mjcf.strokes import free_intervals
 from sim_validate.compare import SETTLE_TIME, analytic_ratio
 from sim_validate.scenario import DRIVE_MARGIN, Scenario
@@ -58,8 +60,13 @@ RK4_ORDER = 4.6
 INTEGRATION_BUDGET = DYNAMICS_TOL / 10
 
 # Longest the plan may take, over the scenario's duration, before it shrinks its excursion
-# instead (a run up to this many times longer keeps the whole stroke judged).
-MAX_STRETCH = 2.0
+# instead (a run up to this many times longer keeps the whole stroke judged; it takes only
+# as long as the rate bound needs). The bundled models need 3.8 s (four-bar) to 5.9 s
+# (excavator) under Euler at dt = 1 ms and 11 s to 14 s under RK4 (its rate bound is
+# lower): 16x judges all of them whole from --duration 0.5 (Euler) and from the default 2 s
+# (RK4); a shorter run fails with cause `coverage`, naming the duration that would do.
+# Simulating 6 s of a bundled model costs ~0.1 s.
+MAX_STRETCH = 16.0
 
 # Smallest excursion the rate bound may shrink the plan to, as a fraction of the usable
 # stroke: the bundled models at --duration 0.5 need ~0.3, and a verdict on less than a
@@ -92,6 +99,8 @@ class Plan:
     peak_input_rate: float = 0.0  # [input unit/s]
     input_rate_limit: float = math.inf  # what the actuator can move the input at
     duration: float = 0.0  # [s] of the run: the scenario's, or stretched (MAX_STRETCH)
+    # [s] the scenario duration that would keep the whole excursion within both bounds
+    full_duration: float = 0.0
     # The motion as solved, on PLAN_POINTS times (time, x, xdot, output), and the static
     # load along it (input grid, load; sim_validate.drive.holding_forces): reused by a plan
     # `like` this one at another timestep.
@@ -108,6 +117,7 @@ class Plan:
             "within_bound": self.within_bound,
             "peak_input_rate": self.peak_input_rate,
             "duration": self.duration,
+            "full_duration": self.full_duration,
             "input_rate_limit": self.input_rate_limit
             if math.isfinite(self.input_rate_limit)
             else None,
@@ -162,6 +172,61 @@ def _legs(t: FloatArray, waypoints: list[float], duration: float) -> tuple[Float
     return out, rate
 
 
+@dataclass(frozen=True)
+class _Legs:
+    """The output's legs from theta0 through `ends` on `omap`, solved for a given excursion
+    and duration, with the bounds they must keep."""
+
+    chain: Chain[Any]
+    omap: OutputMap
+    branch: Any
+    theta0: float
+    ends: tuple[float, ...]
+    hinges: tuple[JointMap, ...]
+    bound: float  # [rad/s] the integrator's rate bound
+    input_rate_limit: float
+
+    def build(
+        self, scale: float, duration: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]:
+        """(times, x, xdot, output, peak hinge rate, worst ratio to a bound). Solved on
+        PLAN_POINTS times, interpolated to the steps later: the inverse displacement costs a
+        few closed-form evaluations per point, and a reference needs no more resolution
+        (the verdicts judge the simulated motion, not the plan)."""
+        chain = self.chain
+        tc = np.linspace(0.0, duration - SETTLE_TIME, PLAN_POINTS)
+        waypoints = [
+            float(self.theta0 + scale * (e - self.theta0)) for e in (self.theta0, *self.ends)
+        ]
+        out, rate = _legs(tc, waypoints, max(duration - SETTLE_TIME, 1e-9))
+        x = self.omap.input(out)
+        jac = chain.jacobian(x, branch=self.branch)
+        xdot = rate / jac[chain.output_name]
+        peak = max(
+            (float(np.max(np.abs(analytic_ratio(chain, jac, j) * xdot))) for j in self.hinges),
+            default=0.0,
+        )
+        over = max(peak / self.bound, float(np.max(np.abs(xdot))) / self.input_rate_limit)
+        return tc, x, xdot, out, peak, over
+
+
+def _turns(
+    omap: OutputMap, meta: ModelMetadata, scenario: Scenario, usable: tuple[float, float]
+) -> tuple[float, tuple[float, ...]]:
+    """The output at the initial pose and at the plan's turns: out to the far end of the
+    usable stroke and back to its near end, or out to the scenario's target and back towards
+    the initial pose, ending inside the usable stroke (the servo's feed-forward would press
+    a stroke end it arrives at)."""
+    x0 = meta.initial_input
+    interval = (min(usable[0], x0), max(usable[1], x0))
+    theta0, lo_t, hi_t = (float(v) for v in omap.output(np.array([x0, *usable])))
+    if scenario.target is not None:
+        home = float(omap.output(np.clip(x0, *usable)))
+        return theta0, (float(omap.output(np.clip(scenario.target, *interval))), home)
+    near, far = sorted((lo_t, hi_t), key=lambda v: abs(v - theta0))
+    return theta0, (far, near)
+
+
 def plan_drive(
     model: mujoco.MjModel,
     meta: ModelMetadata,
@@ -178,55 +243,29 @@ def plan_drive(
     repeat must move the mechanism exactly as the run it is compared with)."""
     if like is not None:
         return _resampled(like, model)
-    x0, branch = meta.initial_input, meta.branch
+    x0 = meta.initial_input
     usable = usable_interval(chain, meta)
     interval = (min(usable[0], x0), max(usable[1], x0))  # monotone: one free interval
-    omap = output_map(chain, branch=branch, interval=interval)
-    theta_at = omap.output(np.array([x0, *usable]))
-    theta0 = float(theta_at[0])
-    lo_t, hi_t = float(theta_at[1]), float(theta_at[2])
-    if scenario.target is not None:
-        # Out to the target and back towards the initial pose, ending inside the usable
-        # stroke (the servo's feed-forward would press a stroke end it arrives at).
-        home = float(omap.output(np.clip(x0, *usable)))
-        ends = [float(omap.output(np.clip(scenario.target, *interval))), home]
-    else:
-        near, far = sorted((lo_t, hi_t), key=lambda v: abs(v - theta0))
-        ends = [far, near]
-    bound = rate_bound(model)
-    hinges = [j for j in meta.joints if _is_hinge(model, j.joint)]
-
-    def build(
-        scale: float, duration: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]:
-        # Solved on PLAN_POINTS times, interpolated to the steps later: the inverse
-        # displacement costs a few closed-form evaluations per point, and a reference needs
-        # no more resolution (the verdicts judge the simulated motion, not the plan).
-        tc = np.linspace(0.0, duration - SETTLE_TIME, PLAN_POINTS)
-        waypoints = [float(theta0 + scale * (e - theta0)) for e in (theta0, *ends)]
-        out, rate = _legs(tc, waypoints, max(duration - SETTLE_TIME, 1e-9))
-        x = omap.input(out)
-        jac = chain.jacobian(x, branch=branch)
-        xdot = rate / jac[chain.output_name]
-        peak = max(
-            (float(np.max(np.abs(analytic_ratio(chain, jac, j) * xdot))) for j in hinges),
-            default=0.0,
-        )
-        over = max(peak / bound, float(np.max(np.abs(xdot))) / input_rate_limit)
-        return tc, x, xdot, out, peak, over
-
+    omap = output_map(chain, branch=meta.branch, interval=interval)
+    theta0, ends = _turns(omap, meta, scenario, usable)
+    hinges = tuple(j for j in meta.joints if _is_hinge(model, j.joint))
+    legs = _Legs(
+        chain, omap, meta.branch, theta0, ends, hinges, rate_bound(model), input_rate_limit
+    )
     # Rates scale as excursion / duration: first take up to MAX_STRETCH more time, then
-    # shrink the excursion, down to MIN_EXCURSION.
+    # shrink the excursion, down to MIN_EXCURSION (the margins cover the nonlinearity).
     scale, duration = 1.0, scenario.duration
-    tc, xc, xdotc, outc, peak, over = build(scale, duration)
+    tc, xc, xdotc, outc, peak, over = legs.build(scale, duration)
+    moving = max(duration - SETTLE_TIME, 1e-9)  # rates scale as 1 / the moving time
+    full_duration = SETTLE_TIME + moving * max(1.0, 1.02 * over)
     if over > 1.0:
-        duration = scenario.duration * min(MAX_STRETCH, 1.02 * over)
-        tc, xc, xdotc, outc, peak, over = build(scale, duration)
+        duration = min(MAX_STRETCH * scenario.duration, full_duration)
+        tc, xc, xdotc, outc, peak, over = legs.build(scale, duration)
     for _ in range(4):
         if over <= 1.0 or scale <= MIN_EXCURSION:
             break
         scale = max(MIN_EXCURSION, scale * 0.98 / over)
-        tc, xc, xdotc, outc, peak, over = build(scale, duration)
+        tc, xc, xdotc, outc, peak, over = legs.build(scale, duration)
     solved = Plan(
         x=xc,
         xdot=xdotc,
@@ -235,11 +274,12 @@ def plan_drive(
         span=(float(np.min(xc)), float(np.max(xc))),
         excursion=scale,
         peak_rate=peak,
-        rate_bound=bound,
+        rate_bound=legs.bound,
         within_bound=over <= 1.0,
         peak_input_rate=float(np.max(np.abs(xdotc))),
         input_rate_limit=input_rate_limit,
         duration=duration,
+        full_duration=full_duration,
         solved=(tc, xc, xdotc, outc),
     )
     return _resampled(solved, model)

@@ -35,6 +35,21 @@ DYNAMICS_TOL = 1e-4
 MIN_CONVERGENCE_ORDER = 0.5
 
 
+def order_reading(order: float) -> str:
+    """What an observed order of convergence p says, the one reading every message and
+    legend uses: p >= MIN_CONVERGENCE_ORDER, the error shrinks with the step (integration
+    error, however fast it falls); below, it does not (the model's)."""
+    if order >= MIN_CONVERGENCE_ORDER:
+        return (
+            f"shrinks the error by 2^-{order:.2f} (order {order:.2f} >= "
+            f"{MIN_CONVERGENCE_ORDER:g}: it shrinks with the step)"
+        )
+    return (
+        f"changes the error by 2^-{order:.2f} (order {order:.2f} < {MIN_CONVERGENCE_ORDER:g}: "
+        "it does not shrink with the step)"
+    )
+
+
 @dataclass(frozen=True)
 class Verdict:
     """The answer to one question about a model."""
