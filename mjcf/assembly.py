@@ -32,6 +32,7 @@ def density(scale: float) -> float:
     """The links' density [kg/m^3] for a chain of characteristic length `scale` [m]."""
     return DENSITY * max(1.0, (DENSE_BELOW / scale) ** 5)
 
+
 # Colours, in values exact in float32 so the XML stays readable.
 COLOURS: dict[str, tuple[float, float, float, float]] = {
     "ground": (0.4375, 0.4375, 0.5, 1.0),

@@ -93,3 +93,61 @@ def effective_inertia(model: mujoco.MjModel, data: mujoco.MjData, dof: int) -> f
     mn = np.zeros(model.nv)
     mujoco.mj_mulM(model, data, mn, n)
     return float(n @ mn)
+
+
+# Hinge axes further apart than this [rad] are not parallel: a planar chain's loop closure
+# then constrains the out-of-plane row too, and the mobility count goes wrong (a hinge
+# tilted 1 degree leaves the bundled cylinder crank mobility 0). Models written by MjSpec
+# carry 6 significant digits (axes within ~1e-6 rad of each other).
+PARALLEL_TOL = 1e-4
+
+
+def inactive_equalities(model: mujoco.MjModel) -> list[str]:
+    """Names (or '#k') of the equalities that start inactive (`active="false"`): their loops
+    are open at the start, whatever their geometry."""
+    return [
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, k) or f"#{k}"
+        for k in range(model.neq)
+        if not model.eq_active0[k]
+    ]
+
+
+def hinge_tilts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[str, str, float]]:
+    """(hinge, reference hinge, angle [rad]) for every hinge whose axis is more than
+    PARALLEL_TOL from the axis most hinges share, at the pose in `data` (after mj_forward
+    or mj_fwdPosition)."""
+    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    if len(hinges) < 2:
+        return []
+    axes = np.array([data.xaxis[j] / np.linalg.norm(data.xaxis[j]) for j in hinges])
+    angles = np.arccos(np.clip(np.abs(axes @ axes.T), 0.0, 1.0))
+    # Ties (two hinges, one tilted) go to the hinge nearest the normal of the plane the
+    # mechanism's pins lie in (the hinge anchors and the sites).
+    pins = np.concatenate([data.xanchor[hinges], data.site_xpos[: model.nsite]])
+    normal = np.linalg.svd(pins - pins.mean(axis=0))[2][-1] if len(pins) >= 3 else axes[0]
+    off_normal = np.arccos(np.clip(np.abs(axes @ normal), 0.0, 1.0)) / np.pi
+    ref = int(np.argmax(np.sum(angles <= PARALLEL_TOL, axis=1) - off_normal))
+
+    def name(j: int) -> str:
+        return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+
+    return [
+        (name(j), name(hinges[ref]), float(angles[ref, i]))
+        for i, j in enumerate(hinges)
+        if angles[ref, i] > PARALLEL_TOL
+    ]
+
+
+def mobility_causes(model: mujoco.MjModel, data: mujoco.MjData) -> list[str]:
+    """What in the model makes a planar chain's mobility count wrong, in words: inactive
+    equalities and hinges not parallel to the others (empty when neither)."""
+    causes = [
+        f'equality {name!r} is inactive (active="false"): its loop is open; make it active'
+        for name in inactive_equalities(model)
+    ]
+    causes += [
+        f"hinge {hinge!r} is tilted {np.degrees(angle):.3g} deg from the axis of hinge "
+        f"{ref!r} (and the other hinges): a planar chain needs every hinge axis parallel"
+        for hinge, ref, angle in hinge_tilts(model, data)
+    ]
+    return causes

@@ -21,6 +21,7 @@ from mjcf.metadata import ModelMetadata
 from mjcf.servo import LOAD_STIFFNESS_MARGIN
 from sim_validate.compare import Comparison, Paired, analytic_ratio, joint_columns
 from sim_validate.trace import FloatArray
+from sim_validate.verdict import MIN_CONVERGENCE_ORDER
 
 # The causes a failed verdict names, and what each asks the author to change.
 CAUSES: dict[str, str] = {
@@ -47,6 +48,14 @@ CAUSES: dict[str, str] = {
 # cause. Measured (bundled cylinder crank, stroke scenario): a correct model 0.02-0.1, its
 # closure softened in solref only, solimp only, or both: 0.9-1.0.
 COMPLIANCE_SHARE = 0.5
+
+# A closure-borne error (share >= COMPLIANCE_SHARE) that halving the step shrinks at up to
+# this order is the closure's softness at this step: MuJoCo's default solref "0.02 1" on the
+# bundled cylinder crank fell at order 1.06 (1.9e-4 -> 9.3e-5, share 1.0); faster is
+# integration, the step too large for something it resolves at dt / 2 (Euler with midpoint
+# pairing converges at order ~2; a refsafe-clamped closure at 8 ms, 1.95; the issue's error
+# falling from 1.03e-2 to 3.05e-5 at dt / 2, order 8.4).
+COMPLIANCE_MAX_ORDER = 1.5
 
 # Judged samples at which the normal velocity is evaluated (evenly spread, plus the worst).
 DIAGNOSIS_SAMPLES = 200
@@ -95,6 +104,19 @@ def compliance_share(
             n_in = meta.joint(meta.input_joint).sign * normal[d_in]
             explained = max(explained, abs(n_out - ratio * n_in) / peak)
     return min(1.0, explained / comparison.error)
+
+
+def rate_cause(order: float, share: float, *, clamped: bool, damped: bool) -> str:
+    """ "compliance" or "integration" for a rate error above tolerance, from its order of
+    convergence and the share the closure's violation explains: an error that does not
+    shrink with the step (order < MIN_CONVERGENCE_ORDER, `sim_validate.verdict`) is the
+    model's; so is one the closure carries (share >= COMPLIANCE_SHARE) falling no faster
+    than COMPLIANCE_MAX_ORDER, unless an implicit integrator meets damping (`damped`: that
+    leaves the closure by itself); a refsafe clamp (`clamped`) is the timestep's."""
+    if clamped:
+        return "integration"
+    closure_borne = share >= COMPLIANCE_SHARE and order < COMPLIANCE_MAX_ORDER and not damped
+    return "compliance" if order < MIN_CONVERGENCE_ORDER or closure_borne else "integration"
 
 
 def refsafe_clamp(model: mujoco.MjModel, dt: float) -> str:

@@ -26,6 +26,7 @@ from sim_validate.diagnose import (
     compliance_share,
     implicit_damping,
     load_shortfall,
+    rate_cause,
     refsafe_clamp,
     servo_instability,
 )
@@ -41,7 +42,7 @@ from sim_validate.scenario import Scenario
 from sim_validate.simulate import DIVERGED_QVEL, Trajectory, configured
 from sim_validate.subject import Subject
 from sim_validate.trace import FloatArray, Trace
-from sim_validate.verdict import DYNAMICS_TOL, MIN_CONVERGENCE_ORDER, Verdict, order_reading
+from sim_validate.verdict import DYNAMICS_TOL, Verdict, order_reading
 
 # Coverage: the judged samples must span this fraction of the planned motion's input span
 # (a correct model under the planned drive sweeps 0.99-1.0 of it; a servo saturated by a
@@ -411,8 +412,9 @@ def _speed_shortfall(subject: Subject, run: ScenarioRun) -> str:
 def _rate_failure(run: ScenarioRun, order: float, share: float) -> tuple[list[str], str]:
     """(findings, cause) of a rate error above tolerance, from what was measured: an error
     that does not shrink with the step (order < MIN_CONVERGENCE_ORDER) is the model's
-    compliance; one that does is integration error, whatever share of it the closure's
-    violation carries (that violation shrinks with the step too); a refsafe clamp or an
+    compliance, and so is one the closure's violation carries (COMPLIANCE_SHARE) falling no
+    faster than COMPLIANCE_MAX_ORDER; else it is integration error, whatever share of it the
+    violation carries, if it falls faster than COMPLIANCE_MAX_ORDER; a refsafe clamp or an
     implicit integrator meeting damping named where they apply."""
     c = run.comparison
     assert c is not None
@@ -424,7 +426,7 @@ def _rate_failure(run: ScenarioRun, order: float, share: float) -> tuple[list[st
     clamp = refsafe_clamp(run.model, run.scenario.dt)
     damping = implicit_damping(run.model)
     reading = order_reading(order)
-    if not clamp and order < MIN_CONVERGENCE_ORDER:
+    if rate_cause(order, share, clamped=bool(clamp), damped=bool(damping)) == "compliance":
         return [
             f"{head}; halving the step {reading}, and the loop closures' own violation "
             f"explains {share:.0%} of it: constraint compliance, the equalities are too soft "

@@ -20,6 +20,7 @@ from mjcf.constraints import (
     equality_jacobian,
     mobilities_and_null_vectors,
     mobility_and_null_vector,
+    mobility_causes,
 )
 from mjcf.measure import pose_qpos
 from mjcf.metadata import ModelMetadata
@@ -30,22 +31,37 @@ from sim_validate.trace import FloatArray
 from sim_validate.verdict import KINEMATICS_TOL, Verdict
 
 
-def mobility_error(mob: int, nv: int, *, where: str) -> MobilityError:
-    """The error for a pose (named by `where`) that leaves `mob` != 1 degrees of freedom."""
+def mobility_error(
+    mob: int,
+    nv: int,
+    *,
+    where: str,
+    model: mujoco.MjModel | None = None,
+    data: mujoco.MjData | None = None,
+) -> MobilityError:
+    """The error for a pose (named by `where`) that leaves `mob` != 1 degrees of freedom,
+    naming what in the model causes it where that is measurable (`model`, `data` at the
+    pose: an inactive equality, a hinge not parallel to the others)."""
+    causes = mobility_causes(model, data) if model is not None and data is not None else []
+    head = (
+        f"mobility is {mob}, not 1, at {where}: the loop constraints have rank {nv - mob} for "
+        f"nv = {nv} dofs"
+    )
+    if causes:
+        return MobilityError(f"{head}: {'; '.join(causes)}")
     return MobilityError(
-        f"mobility is {mob}, not 1, at {where}: the loop constraints have rank "
-        f"{nv - mob} for nv = {nv} dofs; close every loop by exactly one <connect>, add no "
-        "joint or equality beyond the mechanism's, and start off a singular pose"
+        f"{head}; close every loop by exactly one <connect>, add no joint or equality beyond "
+        "the mechanism's, and start off a singular pose"
     )
 
 
 def require_mobility_one(model: mujoco.MjModel, data: mujoco.MjData, *, where: str) -> FloatArray:
     """The null vector of the loop constraints at the pose in `data` (after mj_forward or
-    mj_fwdPosition); MobilityError, with the rank found, unless that pose leaves the
-    mechanism exactly one degree of freedom."""
+    mj_fwdPosition); MobilityError, with the rank found and its cause, unless that pose
+    leaves the mechanism exactly one degree of freedom."""
     mob, n = mobility_and_null_vector(model, data)
     if mob != 1:
-        raise mobility_error(mob, model.nv, where=where)
+        raise mobility_error(mob, model.nv, where=where, model=model, data=data)
     return n
 
 
@@ -66,7 +82,10 @@ def kinematics_verdict(model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[
     mob, null = mobilities_and_null_vectors(np.stack([constraint_jacobian(q) for q in qpos]))
     if np.any(mob != 1):
         i = int(np.flatnonzero(mob != 1)[0])
-        raise mobility_error(int(mob[i]), model.nv, where=f"input {xs[i]:.6g}")
+        constraint_jacobian(qpos[i])  # the pose named, for the causes
+        raise mobility_error(
+            int(mob[i]), model.nv, where=f"input {xs[i]:.6g}", model=model, data=data
+        )
     findings: list[str] = []
     worst: dict[str, float] = {}
     sign_in = meta.joint(meta.input_joint).sign

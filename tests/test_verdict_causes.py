@@ -106,9 +106,10 @@ def _both(spec: mujoco.MjSpec) -> None:
 
 
 def _timestep_too_large(spec: mujoco.MjSpec) -> None:
-    # A closure in the standard form at 5 ms, run at 4 ms: MuJoCo's refsafe raises the time
-    # constant to 2 dt = 8 ms, softer than written, by the timestep.
-    spec.option.timestep = 4e-3
+    # A closure in the standard form at 5 ms, run at 8 ms: MuJoCo's refsafe raises the time
+    # constant to 2 dt = 16 ms, softer than written, by the timestep (1.7e-4, order 1.95;
+    # at 4 ms the plan, slowed to the rate bound, judges it at 8.6e-5, within tolerance).
+    spec.option.timestep = 8e-3
     for e in spec.equalities:
         e.solref = [0.005, 1.0]
 
