@@ -154,6 +154,11 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
         help="a pool of --jobs processes (default) or --jobs rollout threads in this one",
     )
     sweep.add_argument("--jobs", type=integer, default=2, help="processes or threads (default 2)")
+    sweep.add_argument(
+        "--scale", metavar="LO:HI", default=None,
+        help="draw each design's size (its longest length) log-uniformly from LO to HI metres, "
+        "e.g. 1e-3:1e2 (default: the kind's design ranges)",
+    )  # fmt: skip
     bench = sub.add_parser(
         "bench", help="time the harness next to raw MuJoCo on one model", epilog=BENCH_EXAMPLE
     )

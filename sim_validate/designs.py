@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from analytic.errors import SimValidateError
-from mjcf.kinds import KINDS, make_chain
+from mjcf.kinds import KINDS, kind_record, make_chain
 from mjcf.strokes import clamp_rotary, free_interval
 from sim_validate.errors import SweepError
 
@@ -33,6 +33,7 @@ class Design:
     branch: Any  # assembly branch: +1 or -1, a pair for a series chain (the excavator)
     stroke: tuple[float, float]  # the actuator's input limits [m or rad]
     initial_input: float  # input of the initial pose, within the stroke
+    size: float | None = None  # [m] its longest length, when drawn (sized); else as ranged
 
     def parameter_dict(self) -> dict[str, float]:
         return dict(self.parameters)
@@ -45,6 +46,7 @@ class Design:
             "branch": self.branch,
             "stroke": list(self.stroke),
             "initial_input": self.initial_input,
+            "size": self.size,
         }
 
 
@@ -107,19 +109,61 @@ def _draw_one(kind: str, index: int, rng: np.random.Generator) -> Design | None:
     )
 
 
-def draw_designs(kind: str, n: int, seed: int) -> Iterator[Design]:
-    """The sweep's n designs, in order; the same for the same (kind, n, seed) on every
-    machine and thread count. Rejected draws are drawn again from the same RNG."""
+def draw_designs(
+    kind: str, n: int, seed: int, *, sizes: tuple[float, float] | None = None
+) -> Iterator[Design]:
+    """The sweep's n designs, in order; the same for the same (kind, n, seed, sizes) on
+    every machine and thread count. Rejected draws are drawn again from the same RNG.
+    `sizes`: each design then scaled to a size (its longest length [m]) drawn log-uniformly
+    from that interval, after it is drawn (`sized`)."""
     check_request(kind, n)
     rng = np.random.default_rng(seed)
     for index in range(n):
         for _attempt in range(1000):
             design = _draw_one(kind, index, rng)
             if design is not None:
+                if sizes is not None:
+                    size = math.exp(rng.uniform(math.log(sizes[0]), math.log(sizes[1])))
+                    design = sized(design, size)
                 yield design
                 break
         else:
             raise SweepError(f"{kind}: 1000 draws in a row were rejected; check its design ranges")
+
+
+def sized(design: Design, size: float) -> Design:
+    """`design` with every length scaled so that its longest is `size` [m] (angles kept;
+    the stroke and initial input scaled too when the input is a length): the same
+    mechanism at another size, its masses as the builder gives them."""
+    units = kind_record(design.kind).units
+    lengths = [v for k, v in design.parameters if units[k] == "m"]
+    factor = size / max(abs(v) for v in lengths)
+    params = tuple((k, v * factor if units[k] == "m" else v) for k, v in design.parameters)
+    linear = make_chain(design.kind, dict(params)).input_unit == "m"
+    g = factor if linear else 1.0
+    lo, hi = design.stroke
+    return replace(
+        design,
+        parameters=params,
+        stroke=(lo * g, hi * g),
+        initial_input=design.initial_input * g,
+        size=size,
+    )
+
+
+def parse_sizes(text: str) -> tuple[float, float]:
+    """`LO:HI` [m] -> (lo, hi), 0 < lo <= hi; SweepError naming the problem otherwise."""
+    parts = text.split(":")
+    try:
+        lo, hi = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        lo = hi = math.nan
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise SweepError(
+            f"--scale must be LO:HI, the sizes [m] to draw from with 0 < LO <= HI (e.g. "
+            f"1e-3:1e2 for 1 mm .. 100 m), got {text!r}"
+        )
+    return lo, hi
 
 
 def check_request(kind: str, n: int) -> None:

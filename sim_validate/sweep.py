@@ -29,7 +29,7 @@ from mjcf.builder import build_spec
 from mjcf.kinds import make_chain
 from sim_validate import pipeline
 from sim_validate.budget import check_budget
-from sim_validate.designs import Design, check_request, draw_designs
+from sim_validate.designs import Design, check_request, draw_designs, parse_sizes
 from sim_validate.errors import SweepError
 from sim_validate.scenario import Scenario
 from sim_validate.subject import Subject, prepare
@@ -161,6 +161,7 @@ class SweepSummary:
     scenario: dict[str, Any]
     executor: str
     jobs: int
+    sizes: tuple[float, float] | None = None  # [m] drawn log-uniformly (designs.sized)
     done: int = 0
     passed: int = 0
     steps: int = 0
@@ -193,6 +194,7 @@ class SweepSummary:
             "scenario": self.scenario,
             "executor": self.executor,
             "jobs": self.jobs,
+            "sizes": list(self.sizes) if self.sizes is not None else None,
             "designs": self.done,
             "passed": self.passed,
             "failed": self.failed,
@@ -270,18 +272,20 @@ def run_sweep(
     jobs: int = DEFAULT_JOBS,
     chunk: int = CHUNK,
     progress: Callable[[int], None] | None = None,
+    sizes: tuple[float, float] | None = None,
 ) -> SweepSummary:
     """Draw, evaluate and reduce a sweep. `executor`: "processes" (a pool of `jobs`
     processes, one rollout thread each) or "threads" (this process, `jobs` rollout
-    threads). `progress(k)` is called with the number of designs each chunk finished."""
+    threads). `progress(k)` is called with the number of designs each chunk finished.
+    `sizes`: the designs' sizes [m] drawn log-uniformly from it (`designs.sized`)."""
     check_request(kind, n)
     if executor not in ("processes", "threads"):
         raise SweepError(f"executor must be 'processes' or 'threads', got {executor!r}")
     if jobs < 1:
         raise SweepError(f"--jobs must be >= 1, got {jobs}")
     start = time.perf_counter()
-    summary = SweepSummary(kind, n, seed, scenario.to_json(), executor, jobs)
-    chunks = _chunks(draw_designs(kind, n, seed), max(1, chunk))
+    summary = SweepSummary(kind, n, seed, scenario.to_json(), executor, jobs, sizes)
+    chunks = _chunks(draw_designs(kind, n, seed, sizes=sizes), max(1, chunk))
 
     def take(results: list[DesignResult]) -> None:
         for r in results:
@@ -330,9 +334,10 @@ def quiet_mujoco() -> None:
 
 def summary_text(summary: SweepSummary) -> str:
     """The human summary: pass count, worst error per verdict and its design, speed."""
+    sized = f", sizes {summary.sizes[0]:g}..{summary.sizes[1]:g} m" if summary.sizes else ""
     lines = [
         f"{summary.kind}: {summary.passed}/{summary.done} designs passed "
-        f"(seed {summary.seed}, {summary.executor} x {summary.jobs})"
+        f"(seed {summary.seed}{sized}, {summary.executor} x {summary.jobs})"
     ]
     for name, w in summary.worst.items():
         if w.design is None:
@@ -366,6 +371,7 @@ def command(args: Any) -> int:
 
     scenario = Scenario(duration=args.duration, timestep=args.dt)
     check_request(args.kind, args.n)
+    sizes = parse_sizes(args.scale) if args.scale is not None else None
     check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design")  # before any array
     quiet_mujoco()
     bar: Any = None
@@ -382,6 +388,7 @@ def command(args: Any) -> int:
             executor=args.executor,
             jobs=args.jobs,
             progress=bar.update if bar is not None else None,
+            sizes=sizes,
         )
     finally:
         if bar is not None:
