@@ -61,6 +61,7 @@ class ServoGains(NamedTuple):
     omega_needed: float  # [rad/s] what the load asks for, before the stability bound
     load_stiffness: float  # max |dF/dq| along the stroke [N/m or N m/rad]
     holds: bool  # kp > |F'|max: the servo can hold the chain against its load
+    max_load: float = 0.0  # max |F| along the stroke [N or N m]: the servo's ctrl offset is F / kp
 
 
 def static_load(
@@ -115,7 +116,8 @@ def holding_gains(
     m_min = float(np.min(inertia, initial=m_ref))
     kp = min(m_ref * w * w, m_min * (OMEGA_DT_MAX / dt) ** 2)
     kv = min(2 * zeta * m_ref * w, 2 * zeta * m_min * OMEGA_DT_MAX / dt)
-    return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness)
+    peak = float(np.max(np.abs(load), initial=0.0))
+    return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness, peak)
 
 
 def holding_timestep(gains: ServoGains, dt: float) -> float:

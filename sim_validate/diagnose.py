@@ -18,9 +18,7 @@ from analytic.chain import Chain
 from mjcf.builder import SOLIMP, SOLREF
 from mjcf.constraints import effective_inertia, equality_jacobian, nonzero_rows
 from mjcf.metadata import ModelMetadata
-from mjcf.servo import LOAD_STIFFNESS_MARGIN
 from sim_validate.compare import Comparison, Paired, analytic_ratio, joint_columns
-from sim_validate.trace import FloatArray
 from sim_validate.verdict import MIN_CONVERGENCE_ORDER
 
 # The causes a failed verdict names, and what each asks the author to change.
@@ -198,26 +196,4 @@ def servo_instability(model: mujoco.MjModel, meta: ModelMetadata, actuator: str)
         f"{bound:.3g} (2 - kp dt^2 / (2 m), kp = {kp:.3g}); the servo drove the divergence: "
         f"lower kv below {bound * mass / dt:.3g}, reduce the timestep, or use "
         'integrator="implicitfast"'
-    )
-
-
-def load_shortfall(
-    model: mujoco.MjModel, actuator: str, load: tuple[FloatArray, FloatArray] | None
-) -> str:
-    """A sentence when the position servo `actuator` is softer than the gradient of the
-    static load it holds along the plan (`load`: inputs, load), "" otherwise: displaced off
-    the plan, the chain's weight then pulls it further faster than the servo pulls it back
-    (mjcf.servo)."""
-    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
-    if aid < 0 or load is None or len(load[0]) < 2:
-        return ""
-    kp = -float(model.actuator_biasprm[aid, 1]) * float(model.actuator_gear[aid, 0]) ** 2
-    stiffness = float(np.max(np.abs(np.gradient(load[1], load[0]))))
-    if kp > stiffness:
-        return ""
-    return (
-        f"actuator {actuator!r} cannot hold the mechanism's load: its kp = {kp:.3g} is below "
-        f"the gradient of the static load along the plan, {stiffness:.3g} (gravity and "
-        f"springs), so the chain falls off the planned motion; give it kp above "
-        f"{LOAD_STIFFNESS_MARGIN * stiffness:.3g} (mjcf.servo's rule) or lighten the load"
     )

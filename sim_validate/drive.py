@@ -30,7 +30,7 @@ import numpy as np
 
 from analytic.chain import Chain
 from mjcf.metadata import ModelMetadata
-from mjcf.servo import SERVO_ZETA, servo_gains, static_load
+from mjcf.servo import LOAD_STIFFNESS_MARGIN, SERVO_ZETA, servo_gains, static_load
 from sim_validate.plan import Plan
 from sim_validate.trace import FloatArray
 
@@ -207,6 +207,39 @@ def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, pla
         f"[{need_lo:.6g}, {need_hi:.6g}] but its ctrlrange is [{lo:.6g}, {hi:.6g}] (gear "
         f"{gear:g}); widen the ctrlrange or scale it by the gear, or declare the stroke the "
         "actuator can reach"
+    )
+
+
+def load_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
+    """Why the driving position servo cannot hold the static load along the plan ("" when
+    it can): its ctrlrange clamps the controls that carry the load, or its kp is below the
+    load's gradient (displaced off the plan, the chain's weight then pulls it further
+    faster than the servo pulls it back: mjcf.servo)."""
+    if drive.mode != POSITION or plan.load is None:
+        return ""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
+    inputs, load = plan.load
+    kp = -float(model.actuator_biasprm[aid, 1]) * float(model.actuator_gear[aid, 0]) ** 2
+    stiffness = float(np.max(np.abs(np.gradient(load, inputs)))) if len(inputs) > 1 else 0.0
+    head = f"actuator {drive.actuator!r} cannot hold the mechanism's load (gravity, springs)"
+    if kp <= stiffness:
+        return (
+            f"{head}: its kp = {kp:.3g} is below the gradient of the static load along the "
+            f"plan, {stiffness:.3g}, so the chain falls off the planned motion; give it kp "
+            f"above {LOAD_STIFFNESS_MARGIN * stiffness:.3g} (mjcf.servo's rule) or lighten it"
+        )
+    if not model.actuator_ctrllimited[aid]:
+        return ""
+    lo, hi = (float(v) for v in model.actuator_ctrlrange[aid])
+    held = controls(model, meta, drive, replace(plan, xdot=np.zeros_like(plan.xdot)))[:, aid]
+    need_lo, need_hi = float(np.min(held)), float(np.max(held))
+    slack = 1e-9 * max(1.0, abs(lo), abs(hi))
+    if need_lo >= lo - slack and need_hi <= hi + slack:
+        return ""
+    return (
+        f"{head}: holding it along the plan takes controls in [{need_lo:.6g}, {need_hi:.6g}] "
+        f"(the planned positions plus the load over kp = {kp:.3g}) but its ctrlrange is "
+        f"[{lo:.6g}, {hi:.6g}]; widen the ctrlrange, stiffen the servo or lighten the load"
     )
 
 

@@ -25,7 +25,6 @@ from sim_validate.diagnose import (
     STIFF_CLOSURE,
     compliance_share,
     implicit_damping,
-    load_shortfall,
     rate_cause,
     refsafe_clamp,
     servo_instability,
@@ -36,6 +35,7 @@ from sim_validate.drive import (
     holding_load,
     input_rate_limit,
     joint_shortfall,
+    load_shortfall,
 )
 from sim_validate.plan import MAX_STRETCH, Plan, plan_drive
 from sim_validate.scenario import Scenario
@@ -286,7 +286,7 @@ def _failure(
     followed, a rate error."""
     c = run.comparison
     assert c is not None
-    held = load_shortfall(run.model, subject.drive.actuator, run.plan.load)
+    held = load_shortfall(run.model, subject.meta, subject.drive, run.plan)
     shortfalls = [
         s
         for s in (
