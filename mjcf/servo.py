@@ -10,8 +10,12 @@ stiffness relative to the inertia is ~ g / size: a fixed servo frequency that ho
 chain lets a centimetre one fall (measured: the bundled cylinder crank scaled to 1 cm, 10 Hz,
 sagged 1.6 mm of a 4.7 mm stroke past its plan near the dead centre).
 
-    w = max(2 pi SERVO_HZ, sqrt(LOAD_STIFFNESS_MARGIN |F'|max / m)),  kp = m w^2,
-    kv = 2 SERVO_ZETA m w
+    w = max(2 pi SERVO_HZ, sqrt(LOAD_STIFFNESS_MARGIN |F'|max / m),
+            sqrt(|F|max / (m SAG_SHARE stroke))),  kp = m w^2,  kv = 2 SERVO_ZETA m w
+
+(the last: the servo alone, without the load fed forward, sags at most SAG_SHARE of the
+stroke, so the control that carries the load, target + F / kp, stays inside a ctrlrange of
+the stroke's margins)
 
 with w dt at most OMEGA_DT_MAX on the smallest effective inertia along the stroke (the
 stability bound: below).
@@ -43,6 +47,12 @@ SERVO_ZETA = 1.0
 # grow without bound where they balance).
 LOAD_STIFFNESS_MARGIN = 4.0
 
+# The static sag F / kp of a servo not fed the load, as a share of the stroke: the harness
+# feeds the load, through a control target + F / kp that a ctrlrange of the stroke clamps
+# when the sag reaches the stroke's drive margin (5 %): a four-bar of 1 mm at 10 Hz sagged
+# 0.1 rad, clamped, and left its plan.
+SAG_SHARE = 0.01
+
 # Stability bound on the servo's w dt. Semi-implicit Euler on m x'' = -kp x - kv x' (kv
 # explicit) is stable iff kv dt / m < 2 and (w dt)^2 < 4 - 2 kv dt / m; critically damped
 # (kv dt / m = 2 w dt) that is w dt < 0.83. 0.3 (kv dt / m = 0.6) keeps a factor 2.8 on
@@ -61,7 +71,6 @@ class ServoGains(NamedTuple):
     omega_needed: float  # [rad/s] what the load asks for, before the stability bound
     load_stiffness: float  # max |dF/dq| along the stroke [N/m or N m/rad]
     holds: bool  # kp > |F'|max: the servo can hold the chain against its load
-    max_load: float = 0.0  # max |F| along the stroke [N or N m]: the servo's ctrl offset is F / kp
 
 
 def static_load(
@@ -107,17 +116,21 @@ def holding_gains(
     *,
     hz: float = SERVO_HZ,
     zeta: float = SERVO_ZETA,
+    stroke: float | None = None,
 ) -> ServoGains:
     """The gains of the module docstring from the load and inertia at `inputs` (sorted),
     `m_ref` the effective inertia at the reference pose (the initial one), at timestep dt;
-    `hz`, `zeta`: the lowest natural frequency and the damping ratio."""
+    `hz`, `zeta`: the lowest natural frequency and the damping ratio; `stroke`: the span
+    whose SAG_SHARE the unfed sag may reach (None: no such bound, for a servo without a
+    ctrlrange)."""
     stiffness = float(np.max(np.abs(np.gradient(load, inputs)))) if len(inputs) > 1 else 0.0
-    w = max(2 * math.pi * hz, math.sqrt(LOAD_STIFFNESS_MARGIN * stiffness / m_ref))
+    peak = float(np.max(np.abs(load), initial=0.0))
+    sag = peak / (m_ref * SAG_SHARE * stroke) if stroke else 0.0
+    w = max(2 * math.pi * hz, math.sqrt(LOAD_STIFFNESS_MARGIN * stiffness / m_ref), math.sqrt(sag))
     m_min = float(np.min(inertia, initial=m_ref))
     kp = min(m_ref * w * w, m_min * (OMEGA_DT_MAX / dt) ** 2)
     kv = min(2 * zeta * m_ref * w, 2 * zeta * m_min * OMEGA_DT_MAX / dt)
-    peak = float(np.max(np.abs(load), initial=0.0))
-    return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness, peak)
+    return ServoGains(kp, kv, math.sqrt(kp / m_ref), w, stiffness, kp > stiffness)
 
 
 def holding_timestep(gains: ServoGains, dt: float) -> float:
@@ -140,4 +153,5 @@ def servo_gains(
     inputs = np.unique(np.append(np.linspace(lo, hi, LOAD_POINTS), meta.initial_input))
     load, inertia = static_load(model, meta, chain, inputs)
     m_ref = float(inertia[int(np.argmin(np.abs(inputs - meta.initial_input)))])
-    return holding_gains(inputs, load, inertia, m_ref, float(model.opt.timestep))
+    dt = float(model.opt.timestep)
+    return holding_gains(inputs, load, inertia, m_ref, dt, stroke=hi - lo)
