@@ -31,7 +31,10 @@ def _bundled_design(name: str) -> Design:
 def _cases() -> list[object]:
     return [
         pytest.param(
-            name, size, id=f"{name}-{size:g}m", marks=() if size in QUICK_SIZES else pytest.mark.slow
+            name,
+            size,
+            id=f"{name}-{size:g}m",
+            marks=() if size in QUICK_SIZES else pytest.mark.slow,
         )
         for name in BUNDLED
         for size in SIZES
