@@ -141,7 +141,7 @@ def holding_timestep(gains: ServoGains, dt: float) -> float:
         return dt
     step = OMEGA_DT_MAX / gains.omega_needed
     exponent = math.floor(math.log10(step)) - 1
-    return math.floor(step / 10.0**exponent) * 10.0**exponent
+    return float(f"{math.floor(step / 10.0**exponent)}e{exponent}")  # no 4.8000000000000007e-4
 
 
 def servo_gains(

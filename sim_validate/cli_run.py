@@ -27,9 +27,10 @@ EXIT_PASSED, EXIT_FAILED = 0, 1
 
 ORDER_LEGEND = (
     "(order p): the dynamics error's order of convergence, p = log2(error at dt / error at\n"
-    "  dt/2), from the run repeated at dt/2: p ~ 1-2 is integration error (a smaller --dt\n"
-    "  helps); p ~ 0, an error that does not shrink with the step, is a model fault; a\n"
-    "  failed verdict names its cause, measured (see the README's causes)"
+    "  dt/2), from the run repeated at dt/2: p >= 0.5, the error shrinks with the step\n"
+    "  (integration error, however fast it falls: a smaller --dt helps); p < 0.5, it does\n"
+    "  not (a model fault); a failed verdict names its cause, measured (see the README's\n"
+    "  causes)"
 )
 
 
