@@ -298,7 +298,7 @@ def _failure(
     ]
     left = _left_branch(subject, run)
     followed = tracking["relative"] <= TRACKING_TOL
-    if held and (left or not followed):
+    if held and not shortfalls and (left or not followed):  # the plan commandable, the load not
         return [held, *([left] if left else [])], "tracking"
     if left:  # an actuator that could not follow the plan is the cause
         return (
