@@ -249,6 +249,24 @@ def _describe(
     return comments
 
 
+def _check_stroke(
+    chain: Chain[Any], branch: Any, stroke: tuple[float, float], initial_input: float
+) -> None:
+    """ParameterError for a stroke outside the chain's input range or an initial input
+    outside the stroke."""
+    lo, hi = stroke
+    r_lo, r_hi = chain.input_range(branch=branch)
+    if not r_lo <= lo < hi <= r_hi:
+        raise ParameterError(
+            f"stroke [{lo:.9g}, {hi:.9g}] must be an interval within the chain's input range "
+            f"[{r_lo:.9g}, {r_hi:.9g}] ({chain.input_name}); see default_stroke()"
+        )
+    if not lo <= initial_input <= hi:
+        raise ParameterError(
+            f"initial input {initial_input:.9g} must lie within the stroke [{lo:.9g}, {hi:.9g}]"
+        )
+
+
 def build_spec(
     chain: Chain[Any],
     *,
@@ -266,16 +284,7 @@ def build_spec(
     record = record_of(chain)
     kind = record.name
     lo, hi = (float(v) for v in stroke)
-    r_lo, r_hi = chain.input_range(branch=branch)
-    if not r_lo <= lo < hi <= r_hi:
-        raise ParameterError(
-            f"stroke [{lo:.9g}, {hi:.9g}] must be an interval within the chain's input range "
-            f"[{r_lo:.9g}, {r_hi:.9g}] ({chain.input_name}); see default_stroke()"
-        )
-    if not lo <= initial_input <= hi:
-        raise ParameterError(
-            f"initial input {initial_input:.9g} must lie within the stroke [{lo:.9g}, {hi:.9g}]"
-        )
+    _check_stroke(chain, branch, (lo, hi), initial_input)
     x0 = float(initial_input)
     spec = mujoco.MjSpec()
     spec.modelname = name or kind
