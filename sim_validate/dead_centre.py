@@ -62,9 +62,9 @@ REVERSAL_TOL_STEPS = 1.0
 
 # |s_max(simulated) - s(theta2 = pi)| over the chain's throw range (between its dead
 # centres): the closure's compliance under load, relative so that it holds at every size.
-# Measured on the bundled cylinder crank scaled by 1e-3 .. 1e2 (a throw range of 0.6 mm
-# .. 60 m): <= 2.8e-6 (1.7e-6 m of 0.6 m on the bundled model; 9.8e-5 m of 60 m at x100).
-# A link 1 % too long moves s_max by >= 3e-3 m of 0.6 m (5e-3).
+# Measured on the bundled cylinder crank scaled to a longest length of 1 mm .. 100 m:
+# 5.9e-7 .. 1.1e-6 (an absolute 1e-5 m failed it from 15 m up: 1.5e-5 .. 9.8e-5 m). A link
+# 1 % too long moves s_max by >= 3e-3 m of the bundled 0.6 m range (5e-3).
 EXTREMUM_TOL = 1e-4
 
 # Sign changes of s_dot are searched over the crank's main sweep only: the longest run of

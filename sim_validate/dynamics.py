@@ -53,9 +53,9 @@ MIN_JUDGED_SAMPLES = 200
 
 # Tracking: the primary output may leave the planned motion by this share of the planned
 # excursion before the verdict fails with cause `tracking` (it would judge another motion
-# than planned). Correct builder models of every kind at 1 mm .. 100 m: <= 1.4e-2 (the
-# excavator at 1 mm; 7e-4 .. 1.3e-3 from 3 mm up); a 5 mm cylinder crank whose servo could
-# not hold its weight left the plan by 0.49 of the excursion (0.72 rad).
+# than planned). Correct builder models of every kind at 1 mm .. 100 m (longest length):
+# 2.6e-4 .. 1.3e-3; a 5 mm cylinder crank whose servo could not hold its weight left the
+# plan by 0.49 of the excursion (0.72 rad), a servo 1e4 times too soft by > 0.05.
 TRACKING_TOL = 0.05
 
 # A mapped hinge this far [rad] from its analytic angle at the simulated input, and nearer
