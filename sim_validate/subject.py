@@ -3,7 +3,7 @@ mapping read and checked, and the checks that decide whether it can be judged at
 
 Every path to the verdicts (a model file, a design of a sweep, the bench) starts here, so
 the same pre-checks run on all of them: the loader's (metadata against the model), every
-loop closed at the initial pose within ASSEMBLY_TOL, mobility one there, and the
+loop closed at the initial pose within ASSEMBLY_TOL of the chain's size, mobility one there, and the
 scenario's stroke target within the actuator's stroke. A model failing one is bad input
 (a SimValidateError naming the problem), not a failed verdict.
 """
@@ -30,11 +30,13 @@ from sim_validate.kinematics import require_mobility_one
 from sim_validate.scenario import Scenario, check_stroke
 from sim_validate.singular import sample_inputs
 
-# A loop open by more than this at the initial pose is not assembled: the model cannot be
-# validated at all (bad input, exit 2). Below it an open loop is a failed geometry verdict
-# with its figure (GEOMETRY_TOL, 1e-9 m). 0.1 mm is far above the round-off of XML written
-# at 6 significant digits (~1e-6 m on metre-scale models) and below any real assembly slip.
-ASSEMBLY_TOL = 1e-4  # [m]
+# A loop open by more than this share of the chain's size (its longest length) at the
+# initial pose is not assembled: the model cannot be validated at all (bad input, exit 2).
+# Below it an open loop is a failed geometry verdict with its figure (GEOMETRY_TOL, 1e-9
+# m). 1e-4 is far above the round-off of XML written at 6 significant digits (~1e-6 of the
+# size) and below any real assembly slip; relative, so that it means the same for a chain
+# of 1 mm and of 100 m (an absolute 0.1 mm is a tenth of a millimetre chain).
+ASSEMBLY_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -133,20 +135,24 @@ def _check_roles(meta: ModelMetadata, chain: Chain[Any], where: str) -> None:
 
 
 def _check_assembled(model: mujoco.MjModel, meta: ModelMetadata, where: str) -> None:
-    """Every loop closed within ASSEMBLY_TOL at qpos0, and mobility one there."""
+    """Every loop closed within ASSEMBLY_TOL of the chain's size at qpos0, and mobility one
+    there."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    lengths = [abs(v) for k, v in meta.parameters.items() if meta.units.get(k) == "m"]
+    tol = ASSEMBLY_TOL * max(lengths, default=1.0)
     for loop in meta.loops:
         s1, s2 = (
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in (loop.site1, loop.site2)
         )
         gap = float(np.linalg.norm(data.site_xpos[s1] - data.site_xpos[s2]))
-        if not gap <= ASSEMBLY_TOL:
+        if not gap <= tol:
             raise ModelGeometryError(
                 f"loop {loop.equality!r} does not close at the initial pose in {where!r}: "
                 f"its sites {loop.site1!r} and {loop.site2!r} are {gap:.3g} m apart (tolerance "
-                f"{ASSEMBLY_TOL:g} m); place the bodies so that the two sites of the cut at "
-                f"{loop.point} coincide at qpos0, or rebuild the model with sim-validate new"
+                f"{tol:.3g} m, {ASSEMBLY_TOL:g} of the chain's size); place the bodies so "
+                f"that the two sites of the cut at {loop.point} coincide at qpos0, or rebuild "
+                "the model with sim-validate new"
             )
     require_mobility_one(
         model, data, where=f"the initial pose of {where!r} (input {meta.initial_input:.6g})"
