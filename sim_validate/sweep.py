@@ -37,8 +37,11 @@ from sim_validate.verdict import Verdict
 
 # Designs per chunk: one `simulate_batch` call per timestep and chunk. Large enough to
 # amortise the per-call cost of the rollout, small enough to keep memory flat
-# (a chunk's trajectories: CHUNK * 3 * nstep states) and the progress bar moving.
-CHUNK = 8
+# (a chunk's trajectories: CHUNK * 3 * nstep states) and the progress bar moving, and
+# short enough that a worker inside one rollout (a C call, where its signal handler waits)
+# ends soon after a SIGTERM: with plans stretched to the rate bound (3.7-5.9 s of a 2 s
+# scenario) a chunk of 8 held a stop 3.7-4.1 s on a loaded machine (load average 7-10).
+CHUNK = 4
 
 # Parallel workers (processes) or rollout threads: the machines this suite runs on have
 # two cores.
