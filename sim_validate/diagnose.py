@@ -16,9 +16,10 @@ import numpy as np
 
 from analytic.chain import Chain
 from mjcf.builder import SOLIMP, SOLREF
-from mjcf.constraints import equality_jacobian, nonzero_rows
+from mjcf.constraints import effective_inertia, equality_jacobian, nonzero_rows
 from mjcf.metadata import ModelMetadata
 from sim_validate.compare import Comparison, Paired, analytic_ratio, joint_columns
+from sim_validate.verdict import MIN_CONVERGENCE_ORDER
 
 # The causes a failed verdict names, and what each asks the author to change.
 CAUSES: dict[str, str] = {
@@ -36,12 +37,23 @@ CAUSES: dict[str, str] = {
     "velocity beyond any mechanism's)",
     "branch-change": "the mechanism passed a singular configuration and carried on in the "
     "other assembly mode",
+    "tracking": "the output did not follow the planned motion (a servo too soft for the "
+    "load it holds, or a drive that cannot command the plan): the verdict would judge "
+    "another motion than planned",
 }
 
 # Of the rate error, the share the soft closure explains above which compliance is the
 # cause. Measured (bundled cylinder crank, stroke scenario): a correct model 0.02-0.1, its
 # closure softened in solref only, solimp only, or both: 0.9-1.0.
 COMPLIANCE_SHARE = 0.5
+
+# A closure-borne error (share >= COMPLIANCE_SHARE) that halving the step shrinks at up to
+# this order is the closure's softness at this step: MuJoCo's default solref "0.02 1" on the
+# bundled cylinder crank fell at order 1.06 (1.9e-4 -> 9.3e-5, share 1.0); faster is
+# integration, the step too large for something it resolves at dt / 2 (Euler with midpoint
+# pairing converges at order ~2; a refsafe-clamped closure at 8 ms, 1.95; the issue's error
+# falling from 1.03e-2 to 3.05e-5 at dt / 2, order 8.4).
+COMPLIANCE_MAX_ORDER = 1.5
 
 # Judged samples at which the normal velocity is evaluated (evenly spread, plus the worst).
 DIAGNOSIS_SAMPLES = 200
@@ -92,6 +104,19 @@ def compliance_share(
     return min(1.0, explained / comparison.error)
 
 
+def rate_cause(order: float, share: float, *, clamped: bool, damped: bool) -> str:
+    """ "compliance" or "integration" for a rate error above tolerance, from its order of
+    convergence and the share the closure's violation explains: an error that does not
+    shrink with the step (order < MIN_CONVERGENCE_ORDER, `sim_validate.verdict`) is the
+    model's; so is one the closure carries (share >= COMPLIANCE_SHARE) falling no faster
+    than COMPLIANCE_MAX_ORDER, unless an implicit integrator meets damping (`damped`: that
+    leaves the closure by itself); a refsafe clamp (`clamped`) is the timestep's."""
+    if clamped:
+        return "integration"
+    closure_borne = share >= COMPLIANCE_SHARE and order < COMPLIANCE_MAX_ORDER and not damped
+    return "compliance" if order < MIN_CONVERGENCE_ORDER or closure_borne else "integration"
+
+
 def refsafe_clamp(model: mujoco.MjModel, dt: float) -> str:
     """A sentence when a loop closure's solref time constant is below 2 dt, which MuJoCo
     (refsafe) raises to 2 dt: the closure is then softer than written, by the timestep."""
@@ -137,4 +162,38 @@ def implicit_damping(model: mujoco.MjModel) -> str:
         f"joints ({named}) but solves the loop closures without it, so each step leaves the "
         'closure in proportion to that damping: use integrator="Euler", less damping, or '
         "a smaller timestep"
+    )
+
+
+# Explicit Euler's stability bound for a servo on effective inertia m (kv explicit):
+# m x'' = -kp x - kv x' is stable iff kv dt / m < 2 - kp dt^2 / (2 m) (mjcf.servo).
+EULER_DAMPING_LIMIT = 2.0
+
+
+def servo_instability(model: mujoco.MjModel, meta: ModelMetadata, actuator: str) -> str:
+    """A sentence when the position servo `actuator` on the input breaks explicit Euler's
+    stability bound at the model's timestep (a divergence it drives), "" otherwise (the
+    implicit integrators take its damping implicitly; RK4's bound is wider)."""
+    if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+        return ""
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+    if aid < 0:
+        return ""
+    gear2 = float(model.actuator_gear[aid, 0]) ** 2
+    kp = -float(model.actuator_biasprm[aid, 1]) * gear2
+    kv = -float(model.actuator_biasprm[aid, 2]) * gear2
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    _, dof = joint_columns(model, meta.input_joint)
+    mass = effective_inertia(model, data, dof)
+    dt = float(model.opt.timestep)
+    bound = EULER_DAMPING_LIMIT - kp * dt * dt / (2 * mass)
+    if kv <= 0 or mass <= 0 or kv * dt / mass < bound:
+        return ""
+    return (
+        f"actuator {actuator!r} has kv = {kv:.3g} at dt = {dt:g} s on an effective inertia of "
+        f"{mass:.3g}: kv dt / m = {kv * dt / mass:.3g}, above explicit Euler's stability bound "
+        f"{bound:.3g} (2 - kp dt^2 / (2 m), kp = {kp:.3g}); the servo drove the divergence: "
+        f"lower kv below {bound * mass / dt:.3g}, reduce the timestep, or use "
+        'integrator="implicitfast"'
     )
