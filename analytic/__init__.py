@@ -8,10 +8,10 @@ from analytic.chain import Chain, Singularity, SingularityKind
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import AssemblyError, ParameterError, SimValidateError, SingularityError
 from analytic.four_bar import FourBar, GrashofClass
-from analytic.linkage import PlanarLinkage
-from analytic.linkage_chain import LinkageChain
-from analytic.linkage_graph import LinkageGraph, Prismatic, Revolute
-from analytic.linkage_singular import LinkageSingularity, singularities_along
+from analytic.linkage.chain import LinkageChain
+from analytic.linkage.graph import LinkageGraph, Prismatic, Revolute
+from analytic.linkage.planar import PlanarLinkage
+from analytic.linkage.singular import LinkageSingularity, singularities_along
 from analytic.series import Series
 from analytic.slider_crank import SliderCrank
 

@@ -11,11 +11,10 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from mjcf.annotate import compare_declared, compare_metadata, describe
-    from mjcf.builder import BuiltModel, build_spec, new_model
+    from mjcf.build.builder import BuiltModel, build_spec, new_model
+    from mjcf.build.strokes import default_stroke
+    from mjcf.build.xml_writer import to_xml
     from mjcf.bundled import BUNDLED, BundledModel, bundled_path
-    from mjcf.constraints import equality_jacobian, loop_residual, mobility, null_vector
-    from mjcf.custom_fields import read_metadata, write_metadata
     from mjcf.errors import (
         MetadataError,
         ModelCompileError,
@@ -24,59 +23,61 @@ if TYPE_CHECKING:
         ModelGeometryError,
     )
     from mjcf.kinds import KINDS, KindRecord, make_chain
-    from mjcf.loader import LoadedModel, load_model, load_spec, loaded_from_spec, validate
-    from mjcf.measure import (
+    from mjcf.metadata import JointMap, Loop, ModelMetadata
+    from mjcf.model.constraints import equality_jacobian, loop_residual, mobility, null_vector
+    from mjcf.model.custom_fields import read_metadata, write_metadata
+    from mjcf.model.loader import LoadedModel, load_model, load_spec, loaded_from_spec, validate
+    from mjcf.model.measure import (
         MeasuredGeometry,
         Mismatch,
         compare_geometry,
         measure_geometry,
         set_pose,
     )
-    from mjcf.metadata import JointMap, Loop, ModelMetadata
-    from mjcf.recognise import RecognisedChain, Recognition
-    from mjcf.strokes import default_stroke
-    from mjcf.xml_writer import to_xml
+    from mjcf.recognition.annotate import compare_declared, compare_metadata, describe
+    from mjcf.recognition.recognise import RecognisedChain, Recognition
 
-# (recognise() and annotate() are imported from their modules, mjcf.recognise and
-# mjcf.annotate: a package attribute of the same name would be the module once imported.)
+# (recognise() and annotate() are imported from their modules, mjcf.recognition.recognise and
+# mjcf.recognition.annotate: a package attribute of the same name would be the module once
+# imported.)
 _LAZY = {
-    "compare_declared": "mjcf.annotate",
-    "compare_metadata": "mjcf.annotate",
-    "describe": "mjcf.annotate",
-    "Recognition": "mjcf.recognise",
-    "RecognisedChain": "mjcf.recognise",
+    "compare_declared": "mjcf.recognition.annotate",
+    "compare_metadata": "mjcf.recognition.annotate",
+    "describe": "mjcf.recognition.annotate",
+    "Recognition": "mjcf.recognition.recognise",
+    "RecognisedChain": "mjcf.recognition.recognise",
     "BUNDLED": "mjcf.bundled",
-    "BuiltModel": "mjcf.builder",
+    "BuiltModel": "mjcf.build.builder",
     "BundledModel": "mjcf.bundled",
-    "build_spec": "mjcf.builder",
+    "build_spec": "mjcf.build.builder",
     "bundled_path": "mjcf.bundled",
-    "default_stroke": "mjcf.strokes",
+    "default_stroke": "mjcf.build.strokes",
     "KINDS": "mjcf.kinds",
     "KindRecord": "mjcf.kinds",
     "make_chain": "mjcf.kinds",
-    "new_model": "mjcf.builder",
-    "to_xml": "mjcf.xml_writer",
-    "equality_jacobian": "mjcf.constraints",
-    "loop_residual": "mjcf.constraints",
-    "mobility": "mjcf.constraints",
-    "null_vector": "mjcf.constraints",
-    "read_metadata": "mjcf.custom_fields",
-    "write_metadata": "mjcf.custom_fields",
+    "new_model": "mjcf.build.builder",
+    "to_xml": "mjcf.build.xml_writer",
+    "equality_jacobian": "mjcf.model.constraints",
+    "loop_residual": "mjcf.model.constraints",
+    "mobility": "mjcf.model.constraints",
+    "null_vector": "mjcf.model.constraints",
+    "read_metadata": "mjcf.model.custom_fields",
+    "write_metadata": "mjcf.model.custom_fields",
     "MetadataError": "mjcf.errors",
     "ModelCompileError": "mjcf.errors",
     "ModelError": "mjcf.errors",
     "ModelFileError": "mjcf.errors",
     "ModelGeometryError": "mjcf.errors",
-    "LoadedModel": "mjcf.loader",
-    "load_model": "mjcf.loader",
-    "load_spec": "mjcf.loader",
-    "loaded_from_spec": "mjcf.loader",
-    "validate": "mjcf.loader",
-    "MeasuredGeometry": "mjcf.measure",
-    "Mismatch": "mjcf.measure",
-    "compare_geometry": "mjcf.measure",
-    "measure_geometry": "mjcf.measure",
-    "set_pose": "mjcf.measure",
+    "LoadedModel": "mjcf.model.loader",
+    "load_model": "mjcf.model.loader",
+    "load_spec": "mjcf.model.loader",
+    "loaded_from_spec": "mjcf.model.loader",
+    "validate": "mjcf.model.loader",
+    "MeasuredGeometry": "mjcf.model.measure",
+    "Mismatch": "mjcf.model.measure",
+    "compare_geometry": "mjcf.model.measure",
+    "measure_geometry": "mjcf.model.measure",
+    "set_pose": "mjcf.model.measure",
     "JointMap": "mjcf.metadata",
     "Loop": "mjcf.metadata",
     "ModelMetadata": "mjcf.metadata",

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from analytic.chain import Chain
-from mjcf.builder import BuiltModel, build_spec
+from mjcf.build.builder import BuiltModel, build_spec
 from mjcf.errors import ModelError, names_list
 from mjcf.kinds import make_chain
 
@@ -108,7 +108,7 @@ def _loop_residual(xml: str) -> float:
     """Largest loop-closure residual at qpos0 of the model in MJCF text `xml` [m]."""
     import mujoco
 
-    from mjcf.constraints import loop_residual
+    from mjcf.model.constraints import loop_residual
 
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
@@ -118,11 +118,11 @@ def _loop_residual(xml: str) -> float:
 
 def stale_reasons(m: BundledModel, built: BuiltModel | None = None) -> list[str]:
     """Why the committed file of `m` is not the model the builder makes now, one line each
-    (empty when it is): compared as models (mjcf.model_diff), not as text, so a last-digit
+    (empty when it is): compared as models (mjcf.model.model_diff), not as text, so a last-digit
     difference between CPUs is not stale and a value that moved is named."""
     import xml.etree.ElementTree as ET
 
-    from mjcf.model_diff import model_differences
+    from mjcf.model.model_diff import model_differences
 
     built_xml = (built or m.build()).xml()
     reasons = []

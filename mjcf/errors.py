@@ -34,7 +34,7 @@ class ModelGeometryError(ModelError, ValueError):
 
 class NothingJudgedError(ModelGeometryError):
     """A model without metadata in which no chain can be judged; `found` holds what
-    recognition found in it (`mjcf.annotate.recognition_json`), for `check --json`."""
+    recognition found in it (`mjcf.recognition.annotate.recognition_json`), for `check --json`."""
 
     def __init__(self, message: str, found: dict[str, object]) -> None:
         super().__init__(message)

@@ -1,10 +1,10 @@
 """One record per chain kind: everything the suite knows about a kind, in one place.
 
 A record names the kind's analytic chain and parameters (with units and which link each
-is), its default branch, how the builder lays out its model (`mjcf.topologies`) and names
+is), its default branch, how the builder lays out its model (`mjcf.build.topologies`) and names
 its input servo, how its parameters are measured back from a compiled model
-(`mjcf.kind_measures`) and recognised (its `Signature`), the ranges its design sweeps draw
-from (`mjcf.design_ranges`), and the scenarios run on it beyond the stroke. Every caller
+(`mjcf.model.kind_measures`) and recognised (its `Signature`), the ranges its design sweeps draw
+from (`mjcf.build.design_ranges`), and the scenarios run on it beyond the stroke. Every caller
 (builder, loader, measurement, recognition, sweep, harness, CLI) reads the record; none
 branches on a kind's name. Adding a kind is one analytic module, its topology and measurer
 functions, and one record here (a test checks that every record is complete and every
@@ -29,10 +29,11 @@ from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
 from analytic.series import SECOND_PREFIX, Series
 from analytic.slider_crank import SliderCrank
-from mjcf import design_ranges
-from mjcf.design_ranges import ParameterRanges
+from mjcf.build import design_ranges
+from mjcf.build.design_ranges import ParameterRanges
 
-# The scenario that drives a cylinder crank through its dead centre (sim_validate.dead_centre).
+# The scenario that drives a cylinder crank through its dead centre
+# (sim_validate.verdicts.dead_centre).
 DEAD_CENTRE = "dead-centre"
 
 
@@ -61,8 +62,8 @@ class LazyFunction:
 
 @dataclass(frozen=True)
 class Signature:
-    """How a kind's loop is recognised in a model (`mjcf.classify`) and named: its pins in
-    cycle order from the ground, each a joint type (a connect closes a loop at a hinge),
+    """How a kind's loop is recognised in a model (`mjcf.recognition.classify`) and named: its pins
+    in cycle order from the ground, each a joint type (a connect closes a loop at a hinge),
     the analytic point at each, the coordinate of the link between pins i and i + 1 ("" for
     a link that does not turn), which pin is the input, and the role of the joint measuring
     each coordinate. A series names instead the kinds of its two loops (the first drives
@@ -92,9 +93,9 @@ class KindRecord:
     parameters: Mapping[str, Parameter]  # in the order of the chain's parameters()
     make: Callable[[Mapping[str, float]], Chain[Any]]  # parameters [SI] -> the chain
     default_branch: Any  # +1 / -1, or a pair for chains in series
-    topology: LazyFunction  # mjcf.topologies: (Assembly, stroke) -> bodies, joints, loops
+    topology: LazyFunction  # mjcf.build.topologies: (Assembly, stroke) -> bodies, joints, loops
     actuator: str  # name of the builder's servo on the input joint
-    measure: LazyFunction  # mjcf.kind_measures: (cycles, plane) -> CycleMeasure
+    measure: LazyFunction  # mjcf.model.kind_measures: (cycles, plane) -> CycleMeasure
     ranges: ParameterRanges  # what the design sweeps draw
     signature: Signature  # how recognition finds and names it
     scenarios: tuple[str, ...] = field(default=())  # scenarios beyond the stroke
@@ -135,9 +136,9 @@ KINDS: dict[str, KindRecord] = {
             },
             make=lambda p: CylinderCrank(p["l1"], p["l2"], p["e"]),
             default_branch=1,
-            topology=LazyFunction("mjcf.topologies", "cylinder_crank"),
+            topology=LazyFunction("mjcf.build.topologies", "cylinder_crank"),
             actuator="cylinder",
-            measure=LazyFunction("mjcf.kind_measures", "measure_cylinder_crank"),
+            measure=LazyFunction("mjcf.model.kind_measures", "measure_cylinder_crank"),
             ranges=design_ranges.CYLINDER_CRANK,
             signature=Signature(
                 joints=("hinge", "hinge", "slide", "hinge"),
@@ -159,9 +160,9 @@ KINDS: dict[str, KindRecord] = {
             },
             make=lambda p: FourBar(p["l1"], p["l2"], p["l3"], p["l4"]),
             default_branch=1,
-            topology=LazyFunction("mjcf.topologies", "four_bar"),
+            topology=LazyFunction("mjcf.build.topologies", "four_bar"),
             actuator="crank_motor",
-            measure=LazyFunction("mjcf.kind_measures", "measure_four_bar"),
+            measure=LazyFunction("mjcf.model.kind_measures", "measure_four_bar"),
             ranges=design_ranges.FOUR_BAR,
             signature=Signature(
                 joints=("hinge",) * 4,
@@ -181,9 +182,9 @@ KINDS: dict[str, KindRecord] = {
             },
             make=lambda p: SliderCrank(p["l2"], p["l3"], p["e"]),
             default_branch=1,
-            topology=LazyFunction("mjcf.topologies", "slider_crank"),
+            topology=LazyFunction("mjcf.build.topologies", "slider_crank"),
             actuator="slider_drive",
-            measure=LazyFunction("mjcf.kind_measures", "measure_slider_crank"),
+            measure=LazyFunction("mjcf.model.kind_measures", "measure_slider_crank"),
             ranges=design_ranges.SLIDER_CRANK,
             signature=Signature(
                 joints=("hinge", "hinge", "hinge", "slide"),
@@ -212,9 +213,9 @@ KINDS: dict[str, KindRecord] = {
             # -1: the crossed bucket four-bar of the bundled model (on +1 a bucket of those
             # proportions barely turns)
             default_branch=(1, -1),
-            topology=LazyFunction("mjcf.topologies", "excavator"),
+            topology=LazyFunction("mjcf.build.topologies", "excavator"),
             actuator="bucket_cylinder",
-            measure=LazyFunction("mjcf.kind_measures", "measure_series"),
+            measure=LazyFunction("mjcf.model.kind_measures", "measure_series"),
             ranges=design_ranges.EXCAVATOR,
             signature=Signature(
                 roles={

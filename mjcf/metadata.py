@@ -1,6 +1,6 @@
 """The suite's metadata: what a model claims to be, stored in the model itself.
 
-A model carries it in `<custom>` fields (written and read by `mjcf.custom_fields`), so it
+A model carries it in `<custom>` fields (written and read by `mjcf.model.custom_fields`), so it
 survives compile and save, and a harness reading the file alone knows which chain and
 parameters the model stands for and which joint plays which role.
 
@@ -43,7 +43,8 @@ class Loop:
     """One loop of the chain, cut open at an analytic point and closed by a
     `<equality><connect>`: the two sites are the two sides of the cut. For a site-form
     connect they are its site1 and site2; for a body-form connect (body1, body2, anchor)
-    they are sites on body1 and body2 at the connect point (`mjcf.recognise` adds them)."""
+    they are sites on body1 and body2 at the connect point (`mjcf.recognition.recognise` adds
+    them)."""
 
     equality: str  # name of the connect equality
     point: str  # the analytic point (a key of chain.points()) where the loop is cut

@@ -5,7 +5,7 @@
     assert report.passed, report.explain()
 
 The public names (and `__version__`) are imported lazily: the command's supervisor
-(`sim_validate.supervisor`) is in place within milliseconds of its start, and
+(`sim_validate.io.supervisor`) is in place within milliseconds of its start, and
 `sim-validate --help` does not pay for importing MuJoCo.
 """
 
@@ -16,15 +16,15 @@ if TYPE_CHECKING:
     from typing import Any
 
     __version__: str
-    from sim_validate.scenario import Scenario
+    from sim_validate.harness.scenario import Scenario
     from sim_validate.validate import ModelReport, validate_model
-    from sim_validate.verdict import Verdict
+    from sim_validate.verdicts.verdict import Verdict
 
 _LAZY = {
     "validate_model": "sim_validate.validate",
     "ModelReport": "sim_validate.validate",
-    "Scenario": "sim_validate.scenario",
-    "Verdict": "sim_validate.verdict",
+    "Scenario": "sim_validate.harness.scenario",
+    "Verdict": "sim_validate.verdicts.verdict",
 }
 
 __all__ = ["ModelReport", "Scenario", "Verdict", "__version__", "validate_model"]

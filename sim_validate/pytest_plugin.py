@@ -5,7 +5,7 @@
 Each model file is collected as one test item per chain and verdict, with ids like
 `excavator.xml::boom::dynamics`, so a CI system that reads JUnit XML shows one test case
 per verdict. A failed verdict's message is its explanation: error against tolerance, the
-cause (`sim_validate.diagnose`), and what to change. A file that cannot be judged at all
+cause (`sim_validate.verdicts.diagnose`), and what to change. A file that cannot be judged at all
 (bad XML, bad metadata, no chain) is one failing `load` item with the one-line error. A
 verdict its kind names but the model cannot be asked (the dead-centre run of a crank its
 joint range keeps from the dead centre) is skipped with the reason.
@@ -35,14 +35,14 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 if TYPE_CHECKING:
-    from sim_validate.found import Found
-    from sim_validate.scenario import Scenario
-    from sim_validate.subject import Subject
+    from sim_validate.harness.found import Found
+    from sim_validate.harness.scenario import Scenario
+    from sim_validate.harness.subject import Subject
     from sim_validate.validate import ModelReport
-    from sim_validate.verdict import Verdict
+    from sim_validate.verdicts.verdict import Verdict
 
 # The verdicts every chain gets, in the pipeline's order; a kind's record adds its own
-# extra scenarios after them (sim_validate.pipeline).
+# extra scenarios after them (sim_validate.verdicts.pipeline).
 BASE_VERDICTS = ("geometry", "kinematics", "dynamics")
 # How many leading bytes are read to tell an MJCF file from other XML (a JUnit report, a
 # launch file): the root element follows an optional declaration and comments.
@@ -67,7 +67,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def _scenario(config: pytest.Config) -> Scenario:
-    from sim_validate.scenario import Scenario
+    from sim_validate.harness.scenario import Scenario
 
     duration = config.getoption("sim_validate_duration")
     return Scenario(
@@ -135,8 +135,8 @@ class ChainJudgement:
 
     def report(self) -> ModelReport:
         if self._report is None:
-            from sim_validate import pipeline
             from sim_validate.validate import report_of, write_outputs
+            from sim_validate.verdicts import pipeline
 
             (judgement,) = pipeline.judge([self.subject], self.scenario)
             report = report_of(self.subject, judgement, self.scenario, self.found)
@@ -208,7 +208,7 @@ def _properties(verdict: Verdict) -> dict[str, str]:
 
 def explain(name: str, verdict: Verdict) -> str:
     """A failed verdict in words: figures, cause and what it means, then each finding."""
-    from sim_validate.diagnose import CAUSES
+    from sim_validate.verdicts.diagnose import CAUSES
 
     lines = [
         f"{name}: {verdict.name} failed: error {verdict.error:.3g} {verdict.unit} against "

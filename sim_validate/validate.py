@@ -5,8 +5,8 @@
     assert report.passed, report.explain()
 
 Data flow: file -> (mjcf) spec, read once -> a prepared subject (compiled with sensors,
-metadata checked, pre-checks; `sim_validate.subject`) -> the pipeline core's verdicts
-(`sim_validate.pipeline.judge`) -> report, recording, plot.
+metadata checked, pre-checks; `sim_validate.harness.subject`) -> the pipeline core's verdicts
+(`sim_validate.verdicts.pipeline.judge`) -> report, recording, plot.
 """
 
 from __future__ import annotations
@@ -20,18 +20,18 @@ from typing import Any
 
 from analytic.chain import Chain
 from mjcf.errors import ModelError
-from mjcf.measure import joint_jacobian
-from sim_validate import pipeline
-from sim_validate.compare import pairing_rule
+from mjcf.model.measure import joint_jacobian
 from sim_validate.errors import UsageError
-from sim_validate.found import Found, subjects_of_file
-from sim_validate.pipeline import Judgement
-from sim_validate.safe_names import distinct_output_names
-from sim_validate.scenario import Scenario
-from sim_validate.singular import singular_inputs
-from sim_validate.subject import Subject
-from sim_validate.trace import Trace
-from sim_validate.verdict import Verdict
+from sim_validate.harness.compare import pairing_rule
+from sim_validate.harness.found import Found, subjects_of_file
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.singular import singular_inputs
+from sim_validate.harness.subject import Subject
+from sim_validate.harness.trace import Trace
+from sim_validate.runtime.safe_names import distinct_output_names
+from sim_validate.verdicts import pipeline
+from sim_validate.verdicts.pipeline import Judgement
+from sim_validate.verdicts.verdict import Verdict
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class ModelReport:
     timings: dict[str, float] = field(default_factory=dict)  # [s], not part of the verdict
     traces: tuple[Trace, ...] = ()
     singular: dict[str, float] = field(default_factory=dict)  # label -> singular input
-    # What recognition found in a model the suite did not build (sim_validate.found): the
+    # What recognition found in a model the suite did not build (sim_validate.harness.found): the
     # file's chains in words, this chain's entry, and declared-vs-found differences.
     found: str = ""
     chain: dict[str, Any] = field(default_factory=dict)
@@ -110,7 +110,7 @@ def prepare_file(
     drawing: bool = True,
 ) -> Found:
     """Read the model file once and prepare its subjects for judging: the chain it
-    declares, or each chain found in it (`sim_validate.found`), every pre-check run.
+    declares, or each chain found in it (`sim_validate.harness.found`), every pre-check run.
     Raises a SimValidateError subclass naming the problem."""
     path = Path(path)
     return subjects_of_file(
@@ -245,8 +245,8 @@ def validate_model(
 
 def write_outputs(report: ModelReport, out: Path) -> ModelReport:
     """Write NAME.rrd and NAME.png into `out` (atomically) and record their paths."""
-    from sim_validate.plotter import write_plot
-    from sim_validate.recorder import write_recording
+    from sim_validate.report.plotter import write_plot
+    from sim_validate.report.recorder import write_recording
 
     t = time.perf_counter()
     shown = report.to_json()  # the verdicts, drawn in both files

@@ -1,7 +1,7 @@
 """Shared fixtures: the `sim-validate` command run as a real subprocess, the bundled models'
 XML text, and helpers to break a copy of it by hand.
 
-The CLI always runs as `[sys.executable, "-m", "sim_validate.cli", ...]` (the venv's own
+The CLI always runs as `[sys.executable, "-m", "sim_validate.cli.main", ...]` (the venv's own
 interpreter, never whatever `sim-validate` is first on PATH), with the rerun CLI's config
 kept in a temporary directory so no first-use notice or analytics prompt leaks in.
 """
@@ -22,7 +22,7 @@ from typing import NamedTuple
 import pytest
 
 RERUN = Path(sys.executable).parent / "rerun"
-CLI = [sys.executable, "-m", "sim_validate.cli"]
+CLI = [sys.executable, "-m", "sim_validate.cli.main"]
 # Wall-clock ceiling of one CLI run in the tests [s]; runs here take 1-20 s.
 CLI_TIMEOUT = 180.0
 # Cheap scenario for CLI runs where the figures do not matter: 0.5 s simulated at 1 ms.
@@ -93,12 +93,12 @@ class MainResult(NamedTuple):
 
 
 def run_main(argv: Sequence[str], capfd: pytest.CaptureFixture[str]) -> MainResult:
-    """`sim_validate.cli.main(argv)` in this process, as `python -m` would run it: the exit
+    """`sim_validate.cli.main.main(argv)` in this process, as `python -m` would run it: the exit
     code of a SystemExit, and an uncaught exception printed as a traceback with code 1.
     Output is captured at the file descriptors (MuJoCo's C code prints there too). The
     SIGTERM handler main() installs is put back afterwards. ~100x cheaper than a process
     (which spends ~0.7 s CPU importing MuJoCo), for tables of many cases."""
-    from sim_validate.cli import main
+    from sim_validate.cli.main import main
 
     capfd.readouterr()
     handler = signal.getsignal(signal.SIGTERM)
@@ -311,7 +311,7 @@ POLL = 0.005
 
 def workers(pid: int) -> list[int]:
     """The worker processes of the command `pid`: the children of its work process (the
-    command's supervisor has one child, the work process; sim_validate.supervisor)."""
+    command's supervisor has one child, the work process; sim_validate.io.supervisor)."""
     return [w for c in children(pid) for w in children(c)]
 
 

@@ -11,7 +11,7 @@ import pytest
 from analytic import AssemblyError, CylinderCrank, FourBar, Series, SliderCrank
 from analytic.chain import Chain, wrap_angle
 from analytic.inverse import output_map
-from mjcf.strokes import free_interval
+from mjcf.build.strokes import free_interval
 
 # Round trip x -> output -> x: Newton from a 1025-point interpolation converges to round-off
 # of the input's scale; measured <= 4e-15 relative on these chains.

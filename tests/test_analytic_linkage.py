@@ -1,5 +1,5 @@
-"""The planar linkage from its graph (analytic.linkage*): against the closed forms of the four
-kinds, against finite differences of itself, and on chains none of the kinds covers."""
+"""The planar linkage from its graph (analytic.linkage.planar*): against the closed forms of the
+four kinds, against finite differences of itself, and on chains none of the kinds covers."""
 
 from __future__ import annotations
 

@@ -18,7 +18,8 @@ from typing import Any
 import pytest
 from conftest import FAST, RunCli, bundled_names, bundled_xml, run_main
 
-from sim_validate.baseline import (
+from sim_validate.harness.scenario import Scenario
+from sim_validate.studies.baseline import (
     BUNDLED_BASELINE,
     COVERAGE_SHRINK,
     ERROR_FLOOR,
@@ -29,7 +30,6 @@ from sim_validate.baseline import (
     read_baseline,
     write_baseline,
 )
-from sim_validate.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / BUNDLED_BASELINE

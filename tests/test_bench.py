@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from sim_validate.bench import BenchError, run_bench
-from sim_validate.cli import main
+from sim_validate.cli.main import main
+from sim_validate.studies.bench import BenchError, run_bench
 
 NAMES = {
     "mj_step",

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from conftest import CLI, cli_env, descendants, run_main
 
-from sim_validate.budget import OUTPUT_WRITERS, check_budget
-from sim_validate.scenario import Scenario
+from sim_validate.harness.scenario import Scenario
+from sim_validate.runtime.budget import OUTPUT_WRITERS, check_budget
 
 # The measured run: one model (two held with the writers' copy) for 100 s at 1 ms.
 DURATION = 100.0

@@ -17,10 +17,10 @@ import hypothesis.strategies as st
 from hypothesis import HealthCheck, given, settings
 
 from analytic.errors import SimValidateError
-from mjcf.builder import new_model
+from mjcf.build.builder import new_model
 from mjcf.bundled import BUNDLED
 from mjcf.kinds import KINDS
-from sim_validate.scenario import Scenario
+from sim_validate.harness.scenario import Scenario
 from sim_validate.validate import prepare_file
 
 EXAMPLES_PER_KIND = 15  # a build costs ~50 ms; the seeded random tests of mjcf go deeper

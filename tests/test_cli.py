@@ -18,8 +18,8 @@ import pytest
 from conftest import CLI, CLI_TIMEOUT, FAST, RunCli, bundled_xml, cli_env, run_main
 
 from mjcf.kinds import KINDS
-from sim_validate.arguments import MAX_MESSAGE, MAX_SHOWN, bounded, finite_float, integer
-from sim_validate.cli import DEFAULT_SEED, build_parser, parameter_help
+from sim_validate.cli.arguments import MAX_MESSAGE, MAX_SHOWN, bounded, finite_float, integer
+from sim_validate.cli.main import DEFAULT_SEED, build_parser, parameter_help
 
 # The arguments each command needs before an option can be added (what it acts on).
 BASES: dict[str, list[str]] = {

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from conftest import RunCli, run_main
 
-from sim_validate.commands import check_folder
+from sim_validate.cli.commands import check_folder
 
 
 @pytest.mark.slow
@@ -39,7 +39,7 @@ def test_new_refuses_what_check_would_refuse(
     tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from mjcf.errors import MetadataError
-    from sim_validate import subject
+    from sim_validate.harness import subject
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise MetadataError("mobility is 0, not 1")

@@ -8,7 +8,7 @@ After each strike:
 - every file under its final name is complete (recordings pass `rerun rrd verify`, JSON
   parses, PNGs carry the PNG signature);
 - `summary.json` lists only complete models, in run order, and every complete model it
-  does not list is named in its `unfinished` field (the folder rule, sim_validate.folder:
+  does not list is named in its `unfinished` field (the folder rule, sim_validate.runtime.folder:
   the window between removing an earlier run's files and the summary is the only place
   where that happens, and the next run removes them);
 - a signalled run exits 128 + signum (it stops; how soon is measured, not asserted: the
@@ -57,7 +57,7 @@ MODELS = ("four-bar", "slider-crank", "cylinder-crank")
 SCENARIO = ("--duration", "0.5")
 # A run of MODELS takes ~1.5-2.5 s here (process start, checks, simulation, outputs):
 # strikes fall anywhere from the start to the last rename. A SIGINT or SIGTERM waits, past
-# its time, for the suite's first line (sim_validate.supervisor: its handlers installed, seen
+# its time, for the suite's first line (sim_validate.io.supervisor: its handlers installed, seen
 # in /proc/PID/status): Python's own start-up before it (~20-40 ms here, over 0.16 s at a
 # load average of 9) prints a KeyboardInterrupt traceback of its own.
 STRIKE_WINDOW = (0.1, 2.0)  # [s]
@@ -100,7 +100,7 @@ def _workers(proc: subprocess.Popen[str]) -> list[int]:
 
 def _catches_sigterm(pid: int) -> bool:
     """Whether process `pid` has a SIGTERM handler (SigCgt of /proc/PID/status): Python
-    installs none of its own, sim_validate.supervisor does on the suite's first line."""
+    installs none of its own, sim_validate.io.supervisor does on the suite's first line."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:

@@ -1,5 +1,5 @@
-"""Models the suite did not build, judged chain by chain (`sim_validate.found`): each bundled
-model without its metadata gets the verdicts it gets with it; the hand-written excavator is
+"""Models the suite did not build, judged chain by chain (`sim_validate.harness.found`): each
+bundled model without its metadata gets the verdicts it gets with it; the hand-written excavator is
 three chains plus the cab hinge, each chain judged with the other inputs held."""
 
 from __future__ import annotations

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from analytic.cylinder_crank import CylinderCrank
-from mjcf.builder import new_model
+from mjcf.build.builder import new_model
 from mjcf.bundled import BUNDLED, bundled_path
-from sim_validate import cli, subject
+from sim_validate.cli import main as cli
+from sim_validate.harness import subject
 from sim_validate.validate import validate_model
 
 RERUN = Path(sys.executable).parent / "rerun"
@@ -176,7 +177,7 @@ def test_default_softness_fails_dynamics_only_and_does_not_converge(tmp_path: Pa
 def test_check_cli_says_what_is_wrong_and_exits_1(broken: Any, tmp_path: Path) -> None:
     path = _crank_copy(tmp_path, broken(), "broken")
     out = subprocess.run(
-        [sys.executable, "-m", "sim_validate.cli", "check", str(path), "--out", str(tmp_path)],
+        [sys.executable, "-m", "sim_validate.cli.main", "check", str(path), "--out", str(tmp_path)],
         capture_output=True,
         text=True,
     )
@@ -190,7 +191,7 @@ def test_run_json_matches_the_schema(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "sim_validate.cli",
+            "sim_validate.cli.main",
             "run",
             "four-bar",
             "--json",

@@ -19,12 +19,12 @@ from pathlib import Path
 import pytest
 from conftest import CLI, FAST, RunCli, cli_env, run_main, snapshot
 
-from mjcf.atomic import is_temp_name, remove_stale_temps, reserve_temp
 from mjcf.bundled import bundled_path
 from mjcf.errors import OutputError
+from mjcf.io.atomic import is_temp_name, remove_stale_temps, reserve_temp
 from sim_validate.errors import UsageError
-from sim_validate.lock import LOCK_NAME, folder_lock
-from sim_validate.safe_names import MAX_NAME, distinct_output_names, output_name
+from sim_validate.io.lock import LOCK_NAME, folder_lock
+from sim_validate.runtime.safe_names import MAX_NAME, distinct_output_names, output_name
 
 HAND = Path(__file__).parent / "models" / "excavator_hand.xml"
 # A user's files that look like the suite's temporary names, outputs or lock.

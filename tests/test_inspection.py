@@ -14,9 +14,10 @@ import pytest
 from conftest import read_recording
 
 from mjcf.bundled import BUNDLED, bundled_path
-from mjcf.loader import load_model, load_spec
-from sim_validate import drawing, plotter, validate_model
-from sim_validate.instrument import instrument
+from mjcf.model.loader import load_model, load_spec
+from sim_validate import validate_model
+from sim_validate.harness.instrument import instrument
+from sim_validate.report import drawing, plotter
 
 # The recording stores positions as float32: ~6e-8 relative on metre-scale mechanisms.
 FLOAT32_POSITION = 1e-6  # [m]

@@ -36,8 +36,8 @@ from conftest import (
     workers,
 )
 
-from mjcf.atomic import reserve_temp
 from mjcf.bundled import bundled_path
+from mjcf.io.atomic import reserve_temp
 
 # Long enough that the run is still simulating when the first model's outputs are complete
 # (they are written in parallel): ~0.3 s of simulation per model here, against ~1.5 s until
@@ -50,7 +50,7 @@ DURATION = ("--duration", "4.0")
 HANG = 60.0  # [s]
 # A single trajectory of 300,000 steps (~1-1.5 s of stepping per run, in chunks).
 # Long enough to still be simulating when the test acts, inside the memory budget
-# (sim_validate.budget: ~950 MB estimated for one model at 150 s, under the 1,024 MB cap).
+# (sim_validate.runtime.budget: ~950 MB estimated for one model at 150 s, under the 1,024 MB cap).
 LONG = ("--duration", "150")
 
 
@@ -189,7 +189,7 @@ def test_chunked_rollout_is_bit_identical_to_one_call(monkeypatch: pytest.Monkey
     would not (checked below, so the comparison can fail)."""
     import mujoco
 
-    from sim_validate import simulate
+    from sim_validate.harness import simulate
 
     nstep = 2_500  # three chunks of 1,000
     differs_without_warmstart = False

@@ -15,7 +15,7 @@ from analytic import CylinderCrank, FourBar, ParameterError, Series, SliderCrank
 from analytic.chain import Chain
 from mjcf.bundled import BUNDLED
 from mjcf.kinds import KINDS, KindRecord, make_chain, parameter_units, record_of
-from sim_validate.pipeline import EXTRA_SCENARIOS
+from sim_validate.verdicts.pipeline import EXTRA_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,14 +10,14 @@ from pathlib import Path
 import mujoco
 import pytest
 
+from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
-from mjcf.xml_writer import to_xml
-from sim_validate.diagnose import rate_cause
-from sim_validate.dynamics import MIN_COVERAGE
 from sim_validate.errors import MobilityError
-from sim_validate.scenario import Scenario
+from sim_validate.harness.scenario import Scenario
 from sim_validate.validate import validate_model
-from sim_validate.verdict import order_reading
+from sim_validate.verdicts.diagnose import rate_cause
+from sim_validate.verdicts.dynamics import MIN_COVERAGE
+from sim_validate.verdicts.verdict import order_reading
 
 Edit = Callable[[mujoco.MjSpec], None]
 

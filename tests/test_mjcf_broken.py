@@ -11,12 +11,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
-from mjcf.custom_fields import PREFIX
 from mjcf.errors import MetadataError, ModelCompileError, ModelError, ModelFileError
-from mjcf.loader import load_model, load_spec
-from mjcf.measure import Mismatch, compare_geometry, measure_geometry
-from mjcf.xml_writer import to_xml
+from mjcf.model.custom_fields import PREFIX
+from mjcf.model.loader import load_model, load_spec
+from mjcf.model.measure import Mismatch, compare_geometry, measure_geometry
 
 Edit = Callable[[mujoco.MjSpec], None]
 

@@ -7,13 +7,13 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
-from mjcf.constraints import loop_residual, mobility, null_vector
-from mjcf.custom_fields import REQUIRED_FIELDS, describe_fields, read_metadata, write_metadata
 from mjcf.errors import MetadataError
-from mjcf.loader import load_model, load_spec, loaded_from_spec
-from mjcf.measure import set_pose
-from mjcf.xml_writer import to_xml
+from mjcf.model.constraints import loop_residual, mobility, null_vector
+from mjcf.model.custom_fields import REQUIRED_FIELDS, describe_fields, read_metadata, write_metadata
+from mjcf.model.loader import load_model, load_spec, loaded_from_spec
+from mjcf.model.measure import set_pose
 
 NAMES = list(BUNDLED)
 

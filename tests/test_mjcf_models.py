@@ -13,9 +13,15 @@ import pytest
 
 from analytic.series import Series
 from mjcf.bundled import BUNDLED, MODEL_DIR
-from mjcf.constraints import RANK_TOL, equality_jacobian, loop_residual, mobility, nonzero_rows
-from mjcf.loader import LoadedModel, load_model
-from mjcf.measure import compare_geometry, measure_geometry
+from mjcf.model.constraints import (
+    RANK_TOL,
+    equality_jacobian,
+    loop_residual,
+    mobility,
+    nonzero_rows,
+)
+from mjcf.model.loader import LoadedModel, load_model
+from mjcf.model.measure import compare_geometry, measure_geometry
 
 MODEL_FILES = sorted(MODEL_DIR.glob("*.xml"))
 # The initial pose is solved analytically and written at full precision: residual ~1e-16 m.

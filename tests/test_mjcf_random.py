@@ -12,13 +12,13 @@ import pytest
 
 from analytic.errors import ParameterError
 from analytic.series import Series
-from mjcf.builder import new_model
+from mjcf.build.builder import new_model
+from mjcf.build.strokes import STROKE_CLEARANCE, default_stroke
 from mjcf.bundled import BUNDLED
-from mjcf.constraints import loop_residual, mobility
 from mjcf.kinds import make_chain
-from mjcf.loader import load_model
-from mjcf.measure import compare_geometry, measure_geometry
-from mjcf.strokes import STROKE_CLEARANCE, default_stroke
+from mjcf.model.constraints import loop_residual, mobility
+from mjcf.model.loader import load_model
+from mjcf.model.measure import compare_geometry, measure_geometry
 
 RESIDUAL_TOL = 1e-10  # [m]
 GEOMETRY_TOL = 1e-9  # [m], [rad]

@@ -1,4 +1,4 @@
-"""The bundled models checked as models, not as text (`mjcf.model_diff`, `python -m
+"""The bundled models checked as models, not as text (`mjcf.model.model_diff`, `python -m
 mjcf.bundled --check`): a length moved by a nanometre is stale and named with its element,
 attribute and both values; the last digit of a 17-digit number, where CPUs differ, is not."""
 
@@ -13,7 +13,7 @@ import pytest
 
 from mjcf import bundled
 from mjcf.bundled import BUNDLED, LOOP_RESIDUAL_TOL, main, stale_reasons
-from mjcf.model_diff import ABSENT, model_differences, numbers_close, values_close
+from mjcf.model.model_diff import ABSENT, model_differences, numbers_close, values_close
 
 NANOMETRE = 1e-9  # [m]: the smallest moved length --check must name
 _NUMBER = re.compile(r"(?<![\w.])-?\d+\.\d+(?:e[-+]?\d+)?(?![\w.])")

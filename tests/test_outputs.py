@@ -9,9 +9,9 @@ import signal
 from pathlib import Path
 
 from mjcf.bundled import bundled_path
-from sim_validate.outputs import OutputWriter
-from sim_validate.runner import ModelRef, run_models
-from sim_validate.scenario import Scenario
+from sim_validate.harness.scenario import Scenario
+from sim_validate.runtime.outputs import OutputWriter
+from sim_validate.runtime.runner import ModelRef, run_models
 
 SHORT = Scenario(duration=0.5)
 

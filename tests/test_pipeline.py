@@ -1,5 +1,6 @@
 """One pipeline core: `validate_model`, the sweep and the bench all go through
-`sim_validate.pipeline.judge`, every path runs the pre-checks, and a model file is read once."""
+`sim_validate.verdicts.pipeline.judge`, every path runs the pre-checks, and a model file is read
+once."""
 
 from __future__ import annotations
 
@@ -10,15 +11,16 @@ from typing import Any
 import mujoco
 import pytest
 
-from mjcf import loader
 from mjcf.bundled import BUNDLED, bundled_path
 from mjcf.errors import ModelGeometryError
-from sim_validate import pipeline, subject
-from sim_validate.bench import run_bench
-from sim_validate.designs import draw_designs
-from sim_validate.scenario import Scenario
-from sim_validate.sweep import evaluate_designs
+from mjcf.model import loader
+from sim_validate.harness import subject
+from sim_validate.harness.scenario import Scenario
+from sim_validate.studies.bench import run_bench
+from sim_validate.studies.designs import draw_designs
+from sim_validate.studies.sweep import evaluate_designs
 from sim_validate.validate import validate_model
+from sim_validate.verdicts import pipeline
 
 SHORT = Scenario(duration=0.3)
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from test_recorder import no_temp_files, synthetic_trace, two_scenarios
 
-from mjcf.atomic import OutputError
-from sim_validate import plotter
-from sim_validate.plotter import write_plot
+from mjcf.io.atomic import OutputError
+from sim_validate.report import plotter
+from sim_validate.report.plotter import write_plot
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -80,7 +80,7 @@ def test_bad_traces_are_refused(tmp_path: Path, traces: list[object], match: str
 
 def test_importing_the_plotter_does_not_import_matplotlib() -> None:
     code = (
-        "import sys, sim_validate.plotter, sim_validate.recorder; "
+        "import sys, sim_validate.report.plotter, sim_validate.report.recorder; "
         "print('matplotlib' in sys.modules, 'rerun' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

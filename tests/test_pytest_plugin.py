@@ -9,8 +9,8 @@ from pathlib import Path
 import mujoco
 import pytest
 
+from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
-from mjcf.xml_writer import to_xml
 
 pytest_plugins = ["pytester"]
 

@@ -96,7 +96,7 @@ def test_blocks_are_found_and_skips_say_why() -> None:
     "block", [b for b in readme_blocks() if b.skip], ids=lambda b: f"line-{b.line}"
 )
 def test_skipped_blocks_parse(block: Block) -> None:
-    from sim_validate.cli import build_parser
+    from sim_validate.cli.main import build_parser
 
     for argv in _commands(block.text):
         placeholders = [a for a in argv if re.search(r"[\[\]<>]", a)]
@@ -113,7 +113,7 @@ def _workspace(tmp: Path) -> tuple[Path, dict[str, str]]:
     shim = tmp / "bin"
     shim.mkdir()
     (shim / "sim-validate").write_text(
-        f'#!/bin/sh\nexec "{sys.executable}" -m sim_validate.cli "$@"\n'
+        f'#!/bin/sh\nexec "{sys.executable}" -m sim_validate.cli.main "$@"\n'
     )
     (shim / "sim-validate").chmod(0o755)
     (shim / "python").symlink_to(sys.executable)

@@ -13,12 +13,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.annotate import annotate, compare_declared
-from mjcf.custom_fields import read_chains, read_metadata, write_metadata
 from mjcf.errors import MetadataError
-from mjcf.loader import load_model, validate
-from mjcf.measure import compare_geometry, measure_geometry, pose_qpos
-from mjcf.recognise import recognise
+from mjcf.model.custom_fields import read_chains, read_metadata, write_metadata
+from mjcf.model.loader import load_model, validate
+from mjcf.model.measure import compare_geometry, measure_geometry, pose_qpos
+from mjcf.recognition.annotate import annotate, compare_declared
+from mjcf.recognition.recognise import recognise
 from tests.conftest import FIVE_BAR, bundled_names, run_main
 
 TOL = 1e-9  # [m], [rad]: what the geometry verdict allows; measured ~1e-15
@@ -102,7 +102,7 @@ def test_annotated_copy_checks_as_the_original(
     excavator's 5.7 s plan the dynamics errors then differ by 2.3e-6 relative).
     Run with --duration 0.5 (the plan stretches it as the rate bound needs)."""
     from sim_validate import validate_model
-    from sim_validate.scenario import Scenario
+    from sim_validate.harness.scenario import Scenario
 
     path, _ = stripped[name]
     out = tmp_path / f"annotated_{name}.xml"

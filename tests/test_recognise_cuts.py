@@ -11,9 +11,9 @@ from pathlib import Path
 import mujoco
 import pytest
 
-from mjcf.loader import validate
-from mjcf.measure import compare_geometry, measure_geometry
-from mjcf.recognise import recognise
+from mjcf.model.loader import validate
+from mjcf.model.measure import compare_geometry, measure_geometry
+from mjcf.recognition.recognise import recognise
 from sim_validate.validate import validate_file
 from tests import recut
 

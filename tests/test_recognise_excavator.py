@@ -17,10 +17,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.annotate import describe, recognition_json
-from mjcf.loader import validate
-from mjcf.measure import compare_geometry, measure_geometry
-from mjcf.recognise import Recognition, recognise
+from mjcf.model.loader import validate
+from mjcf.model.measure import compare_geometry, measure_geometry
+from mjcf.recognition.annotate import describe, recognition_json
+from mjcf.recognition.recognise import Recognition, recognise
 
 MODEL = Path(__file__).parent / "models" / "excavator_hand.xml"
 HAND_TOL = 1e-9  # [m], [rad]: the brief's bound; round-off of these sums is ~1e-15
@@ -225,7 +225,7 @@ def test_cli_annotate_json(tmp_path: Path, capfd: pytest.CaptureFixture[str]) ->
     doc = json.loads(result.stdout)
     assert [c["name"] for c in doc["chains"]] == ["boom", "arm", "bucket"]
     assert doc["written"] == str(out)
-    from mjcf.custom_fields import read_chains
+    from mjcf.model.custom_fields import read_chains
 
     copy = mujoco.MjModel.from_xml_path(str(out))
     original = mujoco.MjModel.from_xml_path(str(MODEL))

@@ -11,12 +11,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.annotate import annotate, describe
-from mjcf.custom_fields import read_metadata
-from mjcf.loader import validate
-from mjcf.measure import compare_geometry, measure_geometry, pose_qpos
-from mjcf.recognise import loop_site_names, recognise
-from sim_validate.instrument import ClosureError, instrument
+from mjcf.model.custom_fields import read_metadata
+from mjcf.model.loader import validate
+from mjcf.model.measure import compare_geometry, measure_geometry, pose_qpos
+from mjcf.recognition.annotate import annotate, describe
+from mjcf.recognition.recognise import loop_site_names, recognise
+from sim_validate.harness.instrument import ClosureError, instrument
 from tests.conftest import FIVE_BAR
 
 TOL = 1e-9  # [m], [rad]: what the geometry verdict allows; measured ~1e-15

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.recognise import recognise
+from mjcf.recognition.recognise import recognise
 from sim_validate.validate import validate_file
 
 MODELS = Path(__file__).parent / "models"

@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjcf.constraints import null_vector
-from mjcf.recognise import recognise
+from mjcf.model.constraints import null_vector
+from mjcf.recognition.recognise import recognise
 from sim_validate.validate import validate_file
 from tests import recut
 from tests.conftest import FAST, run_main

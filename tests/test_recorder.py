@@ -22,7 +22,7 @@ import pytest
 from conftest import read_recording
 
 from analytic.errors import SimValidateError
-from mjcf.atomic import (
+from mjcf.io.atomic import (
     OutputError,
     atomic_path,
     check_output_dir,
@@ -30,9 +30,9 @@ from mjcf.atomic import (
     write_bytes,
     write_text,
 )
-from sim_validate import recorder
-from sim_validate.recorder import write_recording
-from sim_validate.trace import RateTrace, Trace
+from sim_validate.harness.trace import RateTrace, Trace
+from sim_validate.report import recorder
+from sim_validate.report.recorder import write_recording
 
 RERUN = Path(sys.executable).parent / "rerun"
 # Positions are sent as float32: 6e-8 relative, metre-scale synthetic mechanisms.

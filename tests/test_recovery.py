@@ -1,4 +1,4 @@
-"""The supervisor's clean-up after a killed work process (sim_validate.recovery): it removes
+"""The supervisor's clean-up after a killed work process (sim_validate.runtime.recovery): it removes
 exactly what the folder rule says a killed run leaves, and nothing of the user's."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from mjcf.atomic import reserve_temp
-from sim_validate.lock import LOCK_NAME
-from sim_validate.recovery import recover_folder, remove_temps_of
+from mjcf.io.atomic import reserve_temp
+from sim_validate.io.lock import LOCK_NAME
+from sim_validate.runtime.recovery import recover_folder, remove_temps_of
 
 USER_FILES = {".notes.tmp-2024.txt": b"mine\n", "holiday.png": b"mine\n", "x.rrd": b"mine\n"}
 

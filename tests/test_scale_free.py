@@ -8,16 +8,16 @@ from __future__ import annotations
 import mujoco
 import pytest
 
-from mjcf.builder import build_spec
+from mjcf.build.builder import build_spec
 from mjcf.bundled import BUNDLED
 from mjcf.kinds import KINDS
-from sim_validate import pipeline
-from sim_validate.designs import Design, draw_designs, parse_sizes, sized
-from sim_validate.dynamics import MIN_COVERAGE, TRACKING_TOL
 from sim_validate.errors import SweepError
-from sim_validate.scenario import Scenario
-from sim_validate.subject import prepare
-from sim_validate.sweep import run_sweep
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.subject import prepare
+from sim_validate.studies.designs import Design, draw_designs, parse_sizes, sized
+from sim_validate.studies.sweep import run_sweep
+from sim_validate.verdicts import pipeline
+from sim_validate.verdicts.dynamics import MIN_COVERAGE, TRACKING_TOL
 
 SIZES = (1e-3, 3e-3, 1e-2, 0.1, 1.0, 10.0, 30.0, 100.0)  # [m] the longest length
 QUICK_SIZES = (1e-3, 1.0, 100.0)  # the ends and the bundled size; the rest are `slow`
@@ -108,7 +108,7 @@ def test_a_sweep_over_sizes_passes_every_design(kind: str) -> None:
 
 def test_a_chain_of_a_millimetre_gets_a_timestep_its_servo_can_hold() -> None:
     """At 1 mm gravity's pull off the plan (~g / size) asks for a servo faster than dt = 1 ms
-    can integrate (mjcf.servo.OMEGA_DT_MAX): the builder reduces the timestep instead."""
+    can integrate (mjcf.build.servo.OMEGA_DT_MAX): the builder reduces the timestep instead."""
     d = sized(_bundled_design("slider-crank"), 1e-3)
     built = build_spec(
         KINDS[d.kind].make(d.parameter_dict()),

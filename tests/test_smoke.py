@@ -6,7 +6,7 @@ import sys
 
 def test_cli_version() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "sim_validate.cli", "--version"], capture_output=True, text=True
+        [sys.executable, "-m", "sim_validate.cli.main", "--version"], capture_output=True, text=True
     )
     assert out.returncode == 0
     assert "sim-validate" in out.stdout

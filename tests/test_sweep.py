@@ -11,13 +11,13 @@ import sys
 
 import pytest
 
+from mjcf.build.strokes import free_interval
 from mjcf.kinds import KINDS, make_chain
-from mjcf.strokes import free_interval
-from sim_validate.cli import main
-from sim_validate.designs import Design, draw_designs
+from sim_validate.cli.main import main
 from sim_validate.errors import SweepError
-from sim_validate.scenario import Scenario
-from sim_validate.sweep import evaluate_design, evaluate_designs, run_sweep
+from sim_validate.harness.scenario import Scenario
+from sim_validate.studies.designs import Design, draw_designs
+from sim_validate.studies.sweep import evaluate_design, evaluate_designs, run_sweep
 
 # The default scenario (2 s at 1 ms): a faster stroke raises the Euler error of a correct
 # design past the tolerance, and the sweep judges the default.
@@ -122,7 +122,7 @@ def test_cli_json_and_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
 def test_no_progress_bar_when_not_a_terminal() -> None:
     argv = ["sweep", "cylinder-crank", "--n", "2", "--seed", "1"]
     out = subprocess.run(
-        [sys.executable, "-m", "sim_validate.cli", *argv],
+        [sys.executable, "-m", "sim_validate.cli.main", *argv],
         capture_output=True,
         text=True,
     )

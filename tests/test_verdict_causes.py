@@ -14,11 +14,11 @@ from pathlib import Path
 import mujoco
 import pytest
 
-from mjcf.builder import new_model
+from mjcf.build.builder import new_model
+from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
 from mjcf.errors import MetadataError
-from mjcf.xml_writer import to_xml
-from sim_validate.scenario import Scenario
+from sim_validate.harness.scenario import Scenario
 from sim_validate.validate import ModelReport, validate_model
 
 Edit = Callable[[mujoco.MjSpec], None]
@@ -244,8 +244,8 @@ def test_designs_that_failed_a_correct_model_pass_at_the_floor(
     drive. Planned from the output: 9.2e-7 and 1.9e-6 measured."""
     import itertools
 
-    from sim_validate.designs import draw_designs
-    from sim_validate.sweep import evaluate_design
+    from sim_validate.studies.designs import draw_designs
+    from sim_validate.studies.sweep import evaluate_design
 
     design = next(itertools.islice(draw_designs(kind, index + 1, seed), index, None))
     result = evaluate_design(design, Scenario())

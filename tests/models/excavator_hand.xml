@@ -1,5 +1,5 @@
 <!-- A hydraulic excavator written by hand, the way a model is written outside the suite
-     (not by mjcf.builder): degrees and euler frames, hinge axes (0 1 0), positions to
+     (not by mjcf.build.builder): degrees and euler frames, hinge axes (0 1 0), positions to
      3-5 digits, a free base welded to the world, a cab on a vertical swing hinge turned
      by 30 degrees (so no chain lies in the world x-z plane), and three hydraulic
      cylinders (barrel on a hinge, rod on a slide) whose rod ends are pinned to the

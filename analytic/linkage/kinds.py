@@ -1,0 +1,192 @@
+"""The project's four chain kinds rebuilt as planar-linkage graphs, for cross-checks.
+
+Each builder takes a closed-form chain, draws it within its input range (KNOWN_POSE_AT) on its
+first branch (the known pose: joint centres from its `points`), seeds every branch from the
+closed form's pose there, and returns the `LinkageChain` with the linear map from joint
+coordinates to the closed form's coordinates (`Mapped`): a ground pivot's hinge angle is an
+absolute angle, a floating link's absolute angle the sum of the hinge angles down to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from analytic.chain import FloatArray
+from analytic.cylinder_crank import CylinderCrank
+from analytic.errors import ParameterError
+from analytic.four_bar import FourBar
+from analytic.linkage.chain import LinkageChain
+from analytic.linkage.graph import Joint, LinkageGraph, Prismatic, Revolute
+from analytic.linkage.planar import PlanarLinkage
+from analytic.series import Series
+from analytic.slider_crank import SliderCrank
+
+# Where in its range the known pose is drawn: off the middle, which for a symmetric range
+# can be a special configuration (a change-point four-bar's crossing at theta2 = 0, where
+# the rank of the constraint Jacobian drops and the mobility looks like two).
+KNOWN_POSE_AT = 0.4
+
+# closed-form coordinate -> ({joint: coefficient}, constant)
+CoordinateMap = dict[str, tuple[dict[str, float], float]]
+
+
+class Mapped(NamedTuple):
+    """A kind as a linkage chain, and its closed form's coordinates in joint coordinates."""
+
+    chain: LinkageChain
+    coordinates: CoordinateMap
+
+    def pose(self, values: dict[str, FloatArray]) -> dict[str, FloatArray]:
+        """The closed form's coordinates from the linkage's joint coordinates."""
+        out = {}
+        for name, (coef, const) in self.coordinates.items():
+            total = np.asarray(const, dtype=np.float64)
+            for j, c in coef.items():
+                total = total + c * values[j]
+            out[name] = total
+        return out
+
+    def rates(self, jac: dict[str, FloatArray], input_name: str) -> dict[str, FloatArray]:
+        """d(closed-form coordinate)/d(input) from the linkage's joint rates."""
+        out = {}
+        for name, (coef, _) in self.coordinates.items():
+            if name == input_name:
+                continue
+            total = np.zeros(())
+            for j, c in coef.items():
+                total = total + c * jac.get(j, np.ones(()))  # the input's own rate: 1
+            out[name] = np.asarray(total, dtype=np.float64)
+        return out
+
+
+def _build(
+    chain: Any,
+    joints_at: Callable[[dict[str, float], dict[str, FloatArray]], list[Joint]],
+    *,
+    input_joint: str,
+    output: str,
+    pivot: str,
+    coordinates: CoordinateMap,
+) -> Mapped:
+    """The graph from the closed form's pose and points at mid-range of its first branch;
+    a seed per branch from the closed form's pose there."""
+    seeds = {}
+    linkage: PlanarLinkage | None = None
+    for branch in chain.branches():
+        try:
+            lo, hi = chain.input_range(branch=branch)
+        except ParameterError:  # a composed chain need not assemble on every branch
+            continue
+        x = lo + KNOWN_POSE_AT * (hi - lo) if hi - lo < 2 * np.pi else 0.5
+        pose = {k: float(v) for k, v in chain.pose(x, branch=branch).items()}
+        joints = joints_at(pose, chain.points(x, branch=branch))
+        if linkage is None:
+            linkage = PlanarLinkage(LinkageGraph(tuple(joints)), (input_joint,))
+        seeds[branch] = tuple(j.value for j in joints)
+    if linkage is None:
+        raise ParameterError(f"{chain.kind} assembles on none of its branches")
+    return Mapped(LinkageChain(linkage, output, pivot, seeds, kind=chain.kind), coordinates)
+
+
+def _pt(points: dict[str, FloatArray], name: str) -> tuple[float, float]:
+    return (float(points[name][0]), float(points[name][1]))
+
+
+def four_bar(chain: FourBar) -> Mapped:
+    """Ground, crank, coupler, rocker; hinges O2 (input), A, B, O4 (output)."""
+
+    def joints(p: dict[str, float], pts: dict[str, FloatArray]) -> list[Joint]:
+        t2, t3, t4 = p["theta2"], p["theta3"], p["theta4"]
+        return [
+            Revolute("O2", ("ground", "crank"), _pt(pts, "O2"), t2),
+            Revolute("A", ("crank", "coupler"), _pt(pts, "A"), t3 - t2),
+            Revolute("B", ("coupler", "rocker"), _pt(pts, "B"), t4 - t3),
+            Revolute("O4", ("ground", "rocker"), _pt(pts, "O4"), t4),
+        ]
+
+    coords: CoordinateMap = {
+        "theta2": ({"O2": 1.0}, 0.0),
+        "theta3": ({"O2": 1.0, "A": 1.0}, 0.0),
+        "theta4": ({"O4": 1.0}, 0.0),
+    }
+    return _build(chain, joints, input_joint="O2", output="O4", pivot="O4", coordinates=coords)
+
+
+def _cylinder_joints(p: dict[str, float], pts: dict[str, FloatArray]) -> list[Joint]:
+    t2, t4, s = p["theta2"], p["theta4"], p["s"]
+    psi = t4 + np.pi / 2
+    return [
+        Revolute("R", ("ground", "crank"), _pt(pts, "R"), t2),
+        Revolute("P", ("ground", "cylinder"), _pt(pts, "P"), t4),
+        Prismatic("s", ("cylinder", "piston"), _pt(pts, "Q"), (np.cos(psi), np.sin(psi)), s),
+        Revolute("Q", ("piston", "crank"), _pt(pts, "Q"), t2 - t4),
+    ]
+
+
+CYLINDER_COORDINATES: CoordinateMap = {
+    "s": ({"s": 1.0}, 0.0),
+    "theta2": ({"R": 1.0}, 0.0),
+    "theta4": ({"P": 1.0}, 0.0),
+    "psi": ({"P": 1.0}, np.pi / 2),
+}
+
+
+def cylinder_crank(chain: CylinderCrank) -> Mapped:
+    """Ground, crank, cylinder, piston; hinges R (output), P, Q and the slide s (input)."""
+    return _build(
+        chain,
+        _cylinder_joints,
+        input_joint="s",
+        output="R",
+        pivot="R",
+        coordinates=CYLINDER_COORDINATES,
+    )
+
+
+def slider_crank(chain: SliderCrank) -> Mapped:
+    """Ground, crank, rod, slider; hinges O (output), A, B and the slide x (input)."""
+
+    def joints(p: dict[str, float], pts: dict[str, FloatArray]) -> list[Joint]:
+        t2, t3 = p["theta2"], p["theta3"]
+        return [
+            Revolute("O", ("ground", "crank"), _pt(pts, "O"), t2),
+            Revolute("A", ("crank", "rod"), _pt(pts, "A"), t3 - t2),
+            Revolute("B", ("rod", "slider"), _pt(pts, "B"), -t3),
+            Prismatic("x", ("ground", "slider"), _pt(pts, "B"), (1.0, 0.0), p["x"]),
+        ]
+
+    coords: CoordinateMap = {
+        "x": ({"x": 1.0}, 0.0),
+        "theta2": ({"O": 1.0}, 0.0),
+        "theta3": ({"O": 1.0, "A": 1.0}, 0.0),
+    }
+    return _build(chain, joints, input_joint="x", output="O", pivot="O", coordinates=coords)
+
+
+def cylinder_four_bar(chain: Series) -> Mapped:
+    """A cylinder crank driving a four-bar whose crank is its crank (the excavator): two
+    loops sharing the crank; the four-bar's ground line at alpha about R."""
+    alpha = chain.alpha
+
+    def joints(p: dict[str, float], pts: dict[str, FloatArray]) -> list[Joint]:
+        t2 = p["theta2"]
+        t3, t4 = p["out.theta3"] + alpha, p["out.theta4"] + alpha  # absolute
+        return [
+            *_cylinder_joints(p, pts),
+            Revolute("out.A", ("crank", "coupler"), _pt(pts, "out.A"), t3 - t2),
+            Revolute("out.B", ("coupler", "rocker"), _pt(pts, "out.B"), t4 - t3),
+            Revolute("out.O4", ("ground", "rocker"), _pt(pts, "out.O4"), t4),
+        ]
+
+    coords: CoordinateMap = {
+        **CYLINDER_COORDINATES,
+        "out.theta2": ({"R": 1.0}, -alpha),
+        "out.theta3": ({"R": 1.0, "out.A": 1.0}, -alpha),
+        "out.theta4": ({"out.O4": 1.0}, -alpha),
+    }
+    return _build(
+        chain, joints, input_joint="s", output="out.O4", pivot="out.O4", coordinates=coords
+    )

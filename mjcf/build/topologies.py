@@ -1,0 +1,281 @@
+"""The chains' topologies: which bodies, joints, sites and cuts each chain's model has.
+
+Each function adds one chain to an `Assembly`, a spec under construction whose bodies sit
+at the analytic initial pose. Positions are analytic points (`chain.points`), angles
+analytic coordinates (`chain.pose`); nothing is computed here but visual extents.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import mujoco
+import numpy as np
+
+from mjcf.build.assembly import DENSITY, Assembly, density, unit
+
+# --- the chains' topologies: which bodies, joints, sites and cuts ---------------------
+# Each function adds one chain to an assembly. Positions are analytic points, angles
+# analytic coordinates; nothing is computed but visual extents (a barrel's length).
+
+
+def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, float, float]:
+    """(back, front, rod) [m]: the barrel runs from `back` behind F to `front` ahead of it
+    along the cylinder axis, the rod from the piston end Q `rod` back towards F, so that
+    over the whole stroke [s_lo, s_hi] the rod's inner end (s - rod from F) stays inside
+    the barrel with a margin, and at s_lo the barrel ends a tenth of s_lo short of Q.
+
+    Until issue 12 the barrel was 0.9 s_lo long from F and the rod 0.8 s_lo: on the
+    bundled crank (stroke 0.26-0.73 m) the rod left the barrel for more than half the
+    stroke. Now the barrel is s_hi - s_lo + 2 margins longer than the stroke needs and may
+    reach behind the pivot P (a trunnion mount). The drawn capsules are massless; the
+    masses stay those of the old capsules (invisible ballast geoms). Weighed as steel
+    instead (cylinder 1.82 -> 3.67 kg, piston 1.16 -> 2.82 kg on the bundled crank), they
+    moved the dynamics errors by up to 10 % and hid a fault: the bundled crank with its
+    closure's solimp softened to (0.5, 0.6) fell from 1.4e-4 (fails) to 5.8e-5 (passes)."""
+    s_lo, s_hi = stroke
+    margin = 2.0 * radius
+    front = 0.9 * s_lo
+    rod = s_hi - front + margin  # inner end at front - margin when s = s_hi
+    back = max(margin, rod - s_lo + margin)  # inner end at s_lo - rod >= -back + margin
+    return back, front, rod
+
+
+def _mount(a: Assembly, point: str) -> None:
+    """A bearing block under a ground pivot: the ground, drawn (no mass: it is the world)."""
+    h = 2.5 * a.radius
+    centre = a.p(point) - np.array([0.0, 0.0, h])
+    a.bodies["world"].add_geom(
+        default=a.cls("ground"),
+        name=f"mount_{point}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=a.local("world", centre),
+        size=[1.6 * h, 1.5 * a.radius, h],
+    )
+
+
+def cylinder_crank(
+    a: Assembly,
+    stroke: tuple[float, float],
+    *,
+    crank: str = "crank",
+    crank_role: str = "crank",
+    mounts: bool = True,
+) -> str:
+    """3R1P type II: crank R->Q and cylinder pinned to ground at R and P, the piston
+    sliding in the cylinder along u (the cylinder axis, angle psi), its end pinned to the
+    crank tip Q. Cut at Q. Returns the crank body's name."""
+    a.site("world", "R", "R")
+    a.site("world", "P", "P")
+    a.capsule("world", "ground_RP", a.p("R"), a.p("P"), "ground")
+    if mounts:
+        _mount(a, "R")
+        _mount(a, "P")
+
+    a.body(crank, "world", "R")
+    a.hinge(crank, f"{crank}_hinge", role=crank_role, coordinate="theta2")
+    a.capsule(crank, crank, a.p("R"), a.p("Q"), "crank")
+    q_crank = a.site(crank, f"Q_{crank}", "Q")
+
+    u = unit(a.pose["psi"])
+    a.body("cylinder", "world", "P")
+    a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4")
+    if np.linalg.norm(a.p("F") - a.p("P")) > 1e-9 * a.scale:
+        a.capsule("cylinder", "offset_arm", a.p("P"), a.p("F"), "cylinder")
+    # The drawn barrel and rod cover the stroke; their masses stay those of the capsules
+    # the builder had before issue 12 (ballast: the dynamics, and every figure measured
+    # on the bundled models, unchanged; see _barrel_and_rod).
+    back, front, rod = _barrel_and_rod(stroke, a.radius)
+    a.shape_only(
+        a.capsule("cylinder", "barrel", a.p("F") - back * u, a.p("F") + front * u, "cylinder", 1.5)
+    )
+    a.ballast(
+        a.capsule(
+            "cylinder", "barrel_mass", a.p("F"), a.p("F") + 0.9 * stroke[0] * u, "cylinder", 1.5
+        )
+    )
+    a.site("cylinder", "F", "F")
+
+    a.body("piston", "cylinder", "Q")
+    a.slide("piston", "piston_slide", role="input", coordinate="s", axis=u)
+    a.shape_only(a.capsule("piston", "rod", a.p("Q") - rod * u, a.p("Q"), "rod", 0.8))
+    a.ballast(a.capsule("piston", "rod_mass", a.p("Q") - 0.8 * stroke[0] * u, a.p("Q"), "rod", 0.8))
+    q_piston = a.site("piston", "Q_piston", "Q")
+    a.connect(
+        "loop_Q",
+        "Q",
+        q_crank,
+        q_piston,
+        "Loop R-Q-P (crank, piston, cylinder, ground) is cut at the pin Q; this connect\n"
+        "pulls the crank tip and the piston end together again (MuJoCo trees cannot close).",
+    )
+    return crank
+
+
+def _four_bar(
+    a: Assembly,
+    *,
+    prefix: str = "",
+    crank: str | None = None,
+    coupler: str = "coupler",
+    rocker: str = "rocker",
+    why: str = "",
+) -> None:
+    """4R: crank O2->A (input unless `crank` names an existing body that carries A), coupler
+    A->B, rocker O4->B. Cut at B. `prefix` is the chain's point/coordinate prefix."""
+    o2, o4, pa, pb = (prefix + n for n in ("O2", "O4", "A", "B"))
+    if crank is None:
+        crank = "crank"
+        a.site("world", "O2", o2)
+        a.body(crank, "world", o2)
+        a.hinge(crank, "crank_hinge", role="input", coordinate=prefix + "theta2")
+        a.capsule(crank, crank, a.p(o2), a.p(pa), "crank")
+        a.site(crank, "A_crank", pa)
+    a.site("world", "O4", o4)
+    a.capsule("world", "ground_O2O4", a.p(o2), a.p(o4), "ground")
+    if not prefix:  # the excavator's ground is its arm: no bearing blocks
+        _mount(a, o2)
+        _mount(a, o4)
+
+    a.body(coupler, crank, pa)
+    a.hinge(
+        coupler,
+        f"{coupler}_hinge",
+        role="coupler",
+        coordinate=prefix + "theta3",
+        rel=prefix + "theta2",
+    )
+    a.capsule(coupler, coupler, a.p(pa), a.p(pb), "link")
+    b_coupler = a.site(coupler, f"B_{coupler}", pb)
+
+    a.body(rocker, "world", o4)
+    a.hinge(rocker, f"{rocker}_hinge", role="output", coordinate=prefix + "theta4")
+    a.capsule(rocker, rocker, a.p(o4), a.p(pb), "output")
+    b_rocker = a.site(rocker, f"B_{rocker}", pb)
+    a.connect(
+        "loop_B",
+        pb,
+        b_coupler,
+        b_rocker,
+        why
+        or "Loop O2-A-B-O4 is cut at the coupler-rocker pin B; this connect closes it\n"
+        "(the coupler's end and the rocker's end are one pin).",
+    )
+
+
+def four_bar(a: Assembly, stroke: tuple[float, float]) -> None:
+    """4R on its own: the crank is the input (stroke unused: nothing is sized by it)."""
+    _four_bar(a)
+
+
+def slider_crank(a: Assembly, stroke: tuple[float, float]) -> None:
+    """3R1P type I (offset slider-crank): crank O->A, rod A->B, slider pinned at B sliding
+    along +x on the line y = e. Cut at B; the slider is driven."""
+    a.site("world", "O", "O")
+    _mount(a, "O")
+    a.body("crank", "world", "O")
+    a.hinge("crank", "crank_hinge", role="crank", coordinate="theta2")
+    a.capsule("crank", "crank", a.p("O"), a.p("A"), "crank")
+    a.site("crank", "A_crank", "A")
+
+    a.body("rod", "crank", "A")
+    a.hinge("rod", "rod_hinge", role="coupler", coordinate="theta3", rel="theta2")
+    a.capsule("rod", "rod", a.p("A"), a.p("B"), "link")
+    b_rod = a.site("rod", "B_rod", "B")
+
+    # The rail: the line of sliding y = e (through B at every input) over the stroke.
+    ex = np.array([1.0, 0.0, 0.0])
+    b0 = a.p("B")
+    x0 = a.pose["x"]
+    rail_a = b0 + (stroke[0] - x0 - 0.1 * a.scale) * ex
+    rail_b = b0 + (stroke[1] - x0 + 0.1 * a.scale) * ex
+    a.capsule("world", "rail", rail_a, rail_b, "ground", 0.5)
+
+    a.body("slider", "world", "B")
+    a.slide("slider", "slider_slide", role="input", coordinate="x", axis=ex)
+    half = 0.12 * a.scale
+    a.bodies["slider"].add_geom(
+        default=a.cls("cylinder"),
+        name="slider",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[half, 1.5 * a.radius, 0.5 * half],
+    )
+    b_slider = a.site("slider", "B_slider", "B")
+    a.connect(
+        "loop_B",
+        "B",
+        b_rod,
+        b_slider,
+        "Loop O-A-B (crank, rod, slider, ground) is cut at the wrist pin B; this connect\n"
+        "pins the rod's end to the slider again.",
+    )
+
+
+def excavator(a: Assembly, stroke: tuple[float, float]) -> None:
+    """Bucket cylinder (3R1P type II: guide link R->Q, cylinder pinned at P) in series with
+    the bucket linkage (4R: guide link = crank O2->A with O2 = R and A = Q, H-link A->B,
+    bucket O4->B). The rod end, the guide link's tip and the H-link's pin are one pin Q.
+    Two loops, cut at Q and at B."""
+    guide = cylinder_crank(a, stroke, crank="guide_link", mounts=False)
+    a.sites.setdefault("out.O2", a.sites["R"])
+    if np.linalg.norm(a.p("out.A") - a.p("Q")) <= 1e-12 * a.scale:
+        a.sites.setdefault("out.A", a.sites["Q"])  # the shared pin (out.l2 = l2)
+    else:  # the H-link pinned part-way along a longer guide link
+        a.site(guide, "A_guide_link", "out.A")
+    _four_bar(
+        a,
+        prefix="out.",
+        crank=guide,
+        coupler="h_link",
+        rocker="bucket",
+        why="Loop R-Q-B-O4 (guide link, H-link, bucket, arm) is cut at the bucket's link pin\n"
+        "B; this connect closes it. With loop_Q the mechanism keeps mobility one.",
+    )
+    _bucket_shell(a)
+
+
+# The bucket's profile in its own plane frame (d: from B through O4, n: d turned +90 deg),
+# from O4, for a bucket whose pins O4-B are BUCKET_PINS apart [m]: back plate, floor, lip;
+# an open shell, so the linkage stays visible. Every size of the bucket, and its mass as
+# the cube, scale with its pin spacing: a bucket of fixed size hung a metre-wide 450 kg
+# box on an excavator of 2 mm, which no servo at dt = 1 ms could hold.
+BUCKET_PINS = 0.46  # [m] out.l4 of the bundled excavator
+BUCKET_PROFILE = ((0.0, 0.0), (0.75, -0.1), (1.1, 0.2), (1.15, 0.6), (0.95, 0.95))
+BUCKET_MASS = 450.0  # [kg] the ballast box of a steel bucket of BUCKET_PINS
+BUCKET_PLATE = 0.03  # [m] half-thickness of a plate
+BUCKET_HALF_WIDTH = 0.5  # [m] along y
+
+
+def _bucket_shell(a: Assembly) -> None:
+    """The bucket drawn as plates along BUCKET_PROFILE, massless, and its mass as a solid
+    box 0.7 x 0.7 x 1.2 (times the bucket's scale) from O4 along d, ballast, not drawn (it
+    would hide the linkage)."""
+    o4, b = a.p("out.O4"), a.p("out.B")
+    k = float(np.linalg.norm(o4 - b)) / BUCKET_PINS  # the bucket's scale
+    d = (o4 - b) / np.linalg.norm(o4 - b)
+    box = a.bodies["bucket"].add_geom(
+        default=a.cls("output"),
+        name="bucket_mass",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        fromto=[*a.local("bucket", o4), *a.local("bucket", o4 + 1.2 * k * d)],
+        size=[0.35 * k, 0.5 * k, 0.0],
+        mass=BUCKET_MASS * k**3 * density(a.scale) / DENSITY,
+    )
+    a.ballast(box)
+    n = np.array([-d[2], 0.0, d[0]])  # d turned +90 deg in the x-z plane
+    pts = [o4 + k * (u * d + v * n) for u, v in BUCKET_PROFILE]
+    for i, (p, q) in enumerate(itertools.pairwise(pts)):
+        length = float(np.linalg.norm(q - p))
+        # A box's fromto makes its cross-section square; a plate needs its own sizes: local
+        # x along p->q (a rotation about y by phi takes x to (cos phi, 0, -sin phi)).
+        phi = math.atan2(-(q - p)[2], (q - p)[0])
+        a.bodies["bucket"].add_geom(
+            default=a.cls("output"),
+            name=f"bucket_plate{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=a.local("bucket", 0.5 * (p + q)),
+            quat=[math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0],
+            size=[0.5 * length, k * BUCKET_HALF_WIDTH, k * BUCKET_PLATE],
+            density=0.0,
+        )

@@ -1,0 +1,213 @@
+"""A classified loop (or series of two) measured in its plane: the chain's parameters,
+its input at qpos0 and its branch, and each joint's coordinate, role and sign.
+
+Plane: normal n (chosen by `mjcf.recognition.classify`), in-plane coordinates (e1, e2) from
+`mjcf.model.measure.plane_basis`, so that a hinge turning its child counter-clockwise about n
+has sign +1. Link angles are the chain's coordinates: a hinge between parent link a and
+child link b measures angle(b) - angle(a), which is `pose[coordinate] - pose[relative_to]`
+with the links' coordinates of the kind's signature (a link that does not turn, a slider,
+has none). The parameters come from the kind record's measurer (`mjcf.model.kind_measures`),
+the one the harness's geometry verdict calls, so both agree on every model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from analytic.chain import RANGE_SLACK, Chain
+from analytic.errors import SimValidateError
+from analytic.series import SECOND_PREFIX as OUT
+from mjcf.kinds import KINDS, Signature, make_chain
+from mjcf.model.constraints import FloatArray
+from mjcf.model.kind_measures import CycleMeasure, Plane
+from mjcf.model.measure import nearest_branch
+from mjcf.recognition.tree import Cycle
+
+
+@dataclass(frozen=True)
+class JointRole:
+    """One joint's place in the chain (names resolved by the caller)."""
+
+    joint: int
+    role: str
+    coordinate: str
+    relative_to: str
+    sign: int
+
+
+@dataclass(frozen=True)
+class Classified:
+    """A recognised chain: kind, parameters, pose at qpos0, and the role of each joint."""
+
+    kind: str
+    chain: Chain[Any]
+    parameters: dict[str, float]
+    branch: Any
+    branch_error: float  # distance of the measured points from that branch's [m]
+    initial_input: float
+    input_joint: int
+    joints: tuple[JointRole, ...]
+    points: dict[str, tuple[int, FloatArray]]  # point -> (joint id or -1 for a cut, world)
+    cuts: dict[int, str]  # equality id -> the point where it cuts its loop
+    ground: int
+    output_joint: int
+    normal: FloatArray
+
+
+def _roles(
+    cycle: Cycle, signature: Signature, n: FloatArray, *, prefix: str = ""
+) -> dict[int, JointRole]:
+    """Role, coordinate, relative_to and sign of each hinge of a normalised cycle (a slide
+    measures the chain's input; its sign needs the geometry and is set by the caller)."""
+    out = {}
+    coords = tuple(prefix + c if c else "" for c in signature.links)
+    for i, p in enumerate(cycle.pins):
+        if p.joint < 0 or p.type == "slide":
+            continue
+        parent, child = cycle.sides(i)
+        c = coords[child] if child >= 0 else ""
+        r = coords[parent] if parent >= 0 else ""
+        sign = 1 if float(p.axis @ n) > 0 else -1
+        if not c:  # the child does not turn (a slider): the parent's angle, negated
+            c, r, sign = r, "", -sign
+        out[p.joint] = JointRole(p.joint, signature.roles.get(c, "crank"), c, r, sign)
+    return out
+
+
+def _onto_range(chain: Chain[Any], x0: float) -> float:
+    """x0, put on the end of a branch's input range it passes by round-off only (an initial
+    pose at a limit angle, measured from anchors)."""
+    for branch in chain.branches():
+        try:
+            lo, hi = chain.input_range(branch=branch)
+        except SimValidateError:
+            continue
+        slack = RANGE_SLACK * max(1.0, abs(lo), abs(hi))
+        if lo - slack <= x0 < lo or hi < x0 <= hi + slack:
+            return min(max(x0, lo), hi)
+    return x0
+
+
+def _finish(
+    kind: str,
+    found: CycleMeasure,
+    *,
+    points: dict[str, tuple[int, FloatArray]],
+    roles: dict[int, JointRole],
+    plane: Plane,
+    cuts: dict[int, str],
+    input_joint: int,
+    ground_body: int,
+) -> Classified | str:
+    params, x0 = found.parameters, found.initial_input
+    try:
+        chain = make_chain(kind, params)
+    except SimValidateError as exc:
+        return f"it measures as no {kind}: {exc}"
+    x0 = _onto_range(chain, x0)
+    if input_joint not in roles:  # a slide: it measures the chain's input
+        roles[input_joint] = JointRole(input_joint, "input", chain.input_name, "", found.slide_sign)
+    c, s = math.cos(-found.angle), math.sin(-found.angle)
+    local = {}
+    for name, (_, w) in points.items():
+        v = plane.p(w) - found.origin
+        local[name] = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+    branch, err = nearest_branch(chain, x0, local)
+    if branch is None:
+        return f"the {kind} {params} does not assemble at its measured input {x0:.9g}"
+    output = next(
+        (j for j, r in sorted(roles.items()) if r.coordinate == chain.output_name), input_joint
+    )
+    return Classified(
+        kind, chain, params, branch, err, x0, input_joint, tuple(roles[j] for j in sorted(roles)),
+        points, cuts, ground_body, output, plane.n,
+    )  # fmt: skip
+
+
+def _named_points(
+    signature: Signature, cycle: Cycle, *, prefix: str = "", skip_first: bool = False
+) -> tuple[dict[str, tuple[int, FloatArray]], dict[int, str]]:
+    """(analytic point -> (joint id or -1, world point on the link before it in the cycle;
+    the first pin's on the link after it), equality -> the point where it cuts)."""
+    points: dict[str, tuple[int, FloatArray]] = {}
+    cuts: dict[int, str] = {}
+    for i, (name, pin) in enumerate(zip(signature.points, cycle.pins, strict=True)):
+        if not name or (skip_first and i == 0):
+            continue
+        points[prefix + name] = (pin.joint, pin.after if i == 0 else pin.before)
+        if pin.joint < 0:
+            cuts[cycle.path.equality] = prefix + name
+    return points, cuts
+
+
+def measure_simple(kind: str, cycle: Cycle, plane: Plane) -> Classified | str:
+    """A one-loop chain of `kind`, its cycle normalised to the kind's signature."""
+    record = KINDS[kind]
+    sig = record.signature
+    found = record.measure((cycle,), plane)
+    if isinstance(found, str):
+        return found
+    points, cuts = _named_points(sig, cycle)
+    return _finish(
+        kind, found, points=points, roles=_roles(cycle, sig, plane.n), plane=plane, cuts=cuts,
+        input_joint=cycle.pins[sig.input_pin].joint, ground_body=cycle.path.ground,
+    )  # fmt: skip
+
+
+def series_of(kinds: list[str]) -> str | None:
+    """The record of a series whose loops are `kinds` (in either order), if any."""
+    want = sorted(kinds)
+    return next((n for n, r in KINDS.items() if sorted(r.signature.parts) == want), None)
+
+
+def measure_series(shapes: list[tuple[str, Cycle]], plane: Plane) -> Classified | str:
+    """Two loops sharing the first's crank pivot: the first drives the second's crank."""
+    kinds = [k for k, _ in shapes]
+    kind = series_of(kinds)
+    if kind is None:
+        known = [" driving a ".join(r.signature.parts) for r in KINDS.values()]
+        return (
+            f"two loops sharing a link, a {kinds[0]} and a {kinds[1]}; the series known: a "
+            + ", a ".join(k for k in known if k)
+        )
+    first_kind, second_kind = KINDS[kind].signature.parts
+    first = next(c for k, c in shapes if k == first_kind)
+    second = next(c for k, c in shapes if k == second_kind)
+    pivot = first.pins[0].joint
+    shared = set(first.path.joints()) & set(second.path.joints())
+    if shared != {pivot} or pivot < 0:
+        return (
+            f"a {first_kind} and a {second_kind} sharing joints other than the first's crank pivot"
+        )
+    if first.path.ground != second.path.ground:
+        return f"a {first_kind} and a {second_kind} on different grounds"
+    if second.pins[0].joint != pivot:
+        second = second.reversed()
+    if second.pins[0].joint != pivot:
+        return f"a {second_kind} whose ground pivot shared with the {first_kind} is not its crank's"
+    return _series(kind, (first, second), plane)
+
+
+def _series(kind: str, cycles: tuple[Cycle, Cycle], plane: Plane) -> Classified | str:
+    record = KINDS[kind]
+    found = record.measure(cycles, plane)
+    if isinstance(found, str):
+        return found
+    first, second = (KINDS[k].signature for k in record.signature.parts)
+    first = replace(first, roles=record.signature.roles)
+    second = replace(second, roles=record.signature.roles)
+    roles = _roles(cycles[0], first, plane.n)
+    for j, r in _roles(cycles[1], second, plane.n, prefix=OUT).items():
+        roles.setdefault(j, r)
+    points, cuts = _named_points(first, cycles[0])
+    more, more_cuts = _named_points(second, cycles[1], prefix=OUT, skip_first=True)
+    points.update(more)  # the second's crank pivot is the first's
+    cuts.update(more_cuts)
+    return _finish(
+        kind, found, points=points, roles=roles, plane=plane, cuts=cuts,
+        input_joint=cycles[0].pins[first.input_pin].joint, ground_body=cycles[0].path.ground,
+    )  # fmt: skip

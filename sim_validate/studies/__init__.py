@@ -1,0 +1,15 @@
+"""Studies over many runs: design sweeps, the benchmark, and the stored baseline.
+
+- `baseline`: A stored baseline of a run's figures, and the comparison of a new run against it.
+- `bench`: The side-by-side benchmark: what the harness costs next to the engine it validates.
+- `designs`: What a design of a sweep is, and how designs are drawn: pure data from a seeded
+  RNG.
+- `sweep`: Design sweeps: N random designs of one chain kind, each built, simulated and judged.
+"""
+
+__all__ = [
+    "baseline",
+    "bench",
+    "designs",
+    "sweep",
+]

@@ -1,0 +1,414 @@
+"""Design sweeps: N random designs of one chain kind, each built, simulated and judged.
+
+A design is pure data (`sim_validate.studies.designs.Design`: kind, parameters, branch, stroke,
+initial input, drawn from a seeded RNG over `designs.RANGES`); `evaluate_designs` is a pure
+top-level function from a list of designs to a list of per-design scalars
+(`DesignResult`), so any executor that can pickle a dataclass (a process pool here; Ray
+or Dask across machines) can map it over chunks of designs. Results are reduced as they
+arrive (`SweepSummary`): memory does not grow with N.
+
+Every design is prepared and judged as a model file is (`sim_validate.harness.subject.prepare`,
+`sim_validate.verdicts.pipeline.judge`): the same pre-checks, geometry, kinematics, and dynamics
+with its dt / 2 repeat (the extra scenarios and all outputs are skipped). Designs of one kind
+share model sizes, so each chunk is simulated as one `simulate_batch` call per timestep.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import multiprocessing
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import mujoco
+
+from analytic.errors import SimValidateError
+from mjcf.build.builder import build_spec
+from mjcf.kinds import make_chain
+from sim_validate.errors import SweepError
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.subject import Subject, prepare
+from sim_validate.io.supervisor import end_with_parent
+from sim_validate.runtime.budget import check_budget
+from sim_validate.studies.designs import Design, check_request, draw_designs, parse_sizes
+from sim_validate.verdicts import pipeline
+from sim_validate.verdicts.verdict import Verdict
+
+# Designs per chunk: one `simulate_batch` call per timestep and chunk. Large enough to
+# amortise the per-call cost of the rollout, small enough to keep memory flat
+# (a chunk's trajectories: CHUNK * 3 * nstep states) and the progress bar moving, and
+# short enough that a worker inside one rollout (a C call, where its signal handler waits)
+# ends soon after a SIGTERM: with plans stretched to the rate bound (3.7-5.9 s of a 2 s
+# scenario) a chunk of 8 held a stop 3.7-4.1 s on a loaded machine (load average 7-10).
+CHUNK = 4
+
+# Parallel workers (processes) or rollout threads: the machines this suite runs on have
+# two cores.
+DEFAULT_JOBS = 2
+
+# At most this many failing designs are kept in the summary (the count is exact).
+MAX_REPORTED_FAILURES = 10
+
+VERDICTS = ("geometry", "kinematics", "dynamics")
+
+
+# --- judging a chunk of designs --------------------------------------------------------
+
+
+class DesignResult(NamedTuple):
+    """What is kept of one judged design: scalars only."""
+
+    design: Design
+    passed: bool
+    errors: tuple[tuple[str, float, bool], ...]  # (verdict, error, passed) per verdict
+    steps: int  # simulated steps (both timesteps)
+    failure: str  # why it failed, in words ("" when it passed)
+
+
+def evaluate_designs(
+    designs: Sequence[Design], scenario: Scenario, nthread: int = 1
+) -> list[DesignResult]:
+    """Build, prepare (the pre-checks every model gets), simulate and judge `designs` (of
+    one kind), in order, through the pipeline core. Pure: the result depends on the designs
+    and the scenario only (the rollout is bit-identical across thread counts), so it can run
+    on any worker, local or remote."""
+    verdicts: list[dict[str, Verdict]] = [{} for _ in designs]
+    failures = ["" for _ in designs]
+    steps = [0 for _ in designs]
+    slots, subjects = [], []
+    for i, d in enumerate(designs):
+        try:
+            subjects.append(_subject(d, scenario))
+            slots.append(i)
+        except SimValidateError as exc:
+            failures[i] = f"{type(exc).__name__}: {exc}"
+    try:
+        found = pipeline.judge(subjects, scenario, nthread=nthread, extra_scenarios=False)
+        judged = list(zip(slots, found, strict=True))
+    except SimValidateError:
+        judged = []  # one design spoiled the batch: judge each alone to name it
+        for i, s in zip(slots, subjects, strict=True):
+            try:
+                judged += [(i, pipeline.judge([s], scenario, extra_scenarios=False)[0])]
+            except SimValidateError as exc:
+                failures[i] = f"{type(exc).__name__}: {exc}"
+    for i, judgement in judged:
+        verdicts[i] = judgement.verdicts
+        steps[i] = judgement.steps
+    results = []
+    for i, d in enumerate(designs):
+        v = verdicts[i]
+        ok = not failures[i] and len(v) == len(VERDICTS) and all(x.passed for x in v.values())
+        why = failures[i] or "; ".join(_why(x) for x in v.values() if not x.passed)
+        errors = tuple((x.name, float(x.error), x.passed) for x in v.values())
+        results.append(DesignResult(d, ok, errors, steps[i], "" if ok else why))
+    return results
+
+
+def _why(v: Verdict) -> str:
+    first = f": {v.findings[0]}" if v.findings else ""
+    return f"{v.name} error {v.error:.3g} {v.unit} > tolerance {v.tolerance:g}{first}"
+
+
+def _subject(design: Design, scenario: Scenario) -> Subject:
+    """The design's model, built in memory by the project's builder (no files) and
+    prepared as a model file is: compiled once with the loop-site sensors (nothing is
+    drawn), its metadata read back and checked, the pre-checks run."""
+    built = build_spec(
+        make_chain(design.kind, design.parameter_dict()),
+        branch=design.branch,
+        initial_input=design.initial_input,
+        stroke=design.stroke,
+        name=f"{design.kind}-{design.index}",
+    )
+    return prepare(
+        built.spec,
+        name=design.kind,
+        where=f"<{design.kind} design #{design.index}>",
+        scenario=scenario,
+        drawing=False,
+    )
+
+
+def evaluate_design(design: Design, scenario: Scenario) -> DesignResult:
+    """One design on its own (the same result it gets within a chunk)."""
+    return evaluate_designs([design], scenario)[0]
+
+
+# --- reducing results as they come -----------------------------------------------------
+
+
+@dataclass
+class Worst:
+    """The largest error of one verdict over the designs seen, and the design."""
+
+    error: float = -math.inf
+    design: Design | None = None
+
+    def offer(self, error: float, design: Design) -> None:
+        # Larger error wins; on a tie the lower index, so the result does not depend on the
+        # order in which results arrive.
+        key = (error, -design.index)
+        if self.design is None or key > (self.error, -self.design.index):
+            self.error, self.design = error, design
+
+
+@dataclass
+class SweepSummary:
+    """Running reduction of a sweep: counts, the worst error per verdict, failures."""
+
+    kind: str
+    n: int
+    seed: int
+    scenario: dict[str, Any]
+    executor: str
+    jobs: int
+    sizes: tuple[float, float] | None = None  # [m] drawn log-uniformly (designs.sized)
+    done: int = 0
+    passed: int = 0
+    steps: int = 0
+    wall: float = 0.0  # [s] from the sweep's start to its last result
+    worst: dict[str, Worst] = field(default_factory=lambda: {v: Worst() for v in VERDICTS})
+    failures: list[tuple[int, str]] = field(default_factory=list)  # (index, why), bounded
+    failed: int = 0
+
+    def add(self, result: DesignResult) -> None:
+        self.done += 1
+        self.steps += result.steps
+        self.passed += result.passed
+        for name, error, _ in result.errors:
+            self.worst[name].offer(error, result.design)
+        if not result.passed:
+            self.failed += 1
+            self.failures.append((result.design.index, result.failure))
+            self.failures.sort()
+            del self.failures[MAX_REPORTED_FAILURES:]
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.steps / self.wall if self.wall > 0 else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "n": self.n,
+            "seed": self.seed,
+            "scenario": self.scenario,
+            "executor": self.executor,
+            "jobs": self.jobs,
+            "sizes": list(self.sizes) if self.sizes is not None else None,
+            "designs": self.done,
+            "passed": self.passed,
+            "failed": self.failed,
+            "worst": {
+                name: {
+                    "error": w.error if w.design is not None else None,
+                    "design": w.design.to_json() if w.design is not None else None,
+                }
+                for name, w in self.worst.items()
+            },
+            "failures": [{"index": i, "why": why} for i, why in self.failures],
+            "simulated_steps": self.steps,
+            "wall_seconds": self.wall,
+            "steps_per_second": self.steps_per_second,
+        }
+
+
+# --- running a sweep -------------------------------------------------------------------
+
+
+def _chunks(designs: Iterator[Design], size: int) -> Iterator[list[Design]]:
+    chunk: list[Design] = []
+    for d in designs:
+        chunk.append(d)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+def _evaluate_chunk(
+    designs: Sequence[Design], scenario: Scenario, nthread: int
+) -> list[DesignResult]:
+    """`evaluate_designs`, then the C heap's free memory handed back to the system.
+
+    Without it a worker's peak RSS grew by ~250 kB per design (81 -> 161 MB over 320
+    designs, measured; Python's own allocations stayed < 2 MB: the growth is fragmentation
+    of the C heap by MuJoCo's compile and rollout buffers); with it, 80 -> 83 MB."""
+    results = evaluate_designs(designs, scenario, nthread)
+    _trim_heap()
+    return results
+
+
+def _trim_heap() -> None:
+    libc = _libc()
+    if libc is not None:
+        libc.malloc_trim(0)
+
+
+@functools.cache
+def _libc() -> Any:
+    """glibc, for `malloc_trim`, loaded the first time a worker trims (None elsewhere)."""
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.malloc_trim  # noqa: B018  (glibc only; musl has none)
+    except (OSError, AttributeError):
+        return None
+    return libc
+
+
+def run_sweep(
+    kind: str,
+    n: int,
+    seed: int,
+    *,
+    scenario: Scenario,
+    executor: str = "processes",
+    jobs: int = DEFAULT_JOBS,
+    chunk: int = CHUNK,
+    progress: Callable[[int], None] | None = None,
+    sizes: tuple[float, float] | None = None,
+) -> SweepSummary:
+    """Draw, evaluate and reduce a sweep. `executor`: "processes" (a pool of `jobs`
+    processes, one rollout thread each) or "threads" (this process, `jobs` rollout
+    threads). `progress(k)` is called with the number of designs each chunk finished.
+    `sizes`: the designs' sizes [m] drawn log-uniformly from it (`designs.sized`)."""
+    check_request(kind, n)
+    if executor not in ("processes", "threads"):
+        raise SweepError(f"executor must be 'processes' or 'threads', got {executor!r}")
+    if jobs < 1:
+        raise SweepError(f"--jobs must be >= 1, got {jobs}")
+    start = time.perf_counter()
+    summary = SweepSummary(kind, n, seed, scenario.to_json(), executor, jobs, sizes)
+    chunks = _chunks(draw_designs(kind, n, seed, sizes=sizes), max(1, chunk))
+
+    def take(results: list[DesignResult]) -> None:
+        for r in results:
+            summary.add(r)
+        if progress is not None:
+            progress(len(results))
+
+    if executor == "threads" or jobs == 1:
+        for c in chunks:
+            take(_evaluate_chunk(c, scenario, jobs))
+    else:
+        before = set(multiprocessing.active_children())
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_pool_worker) as pool:
+            # At most 2 chunks in flight per worker: the designs are drawn lazily and
+            # results reduced as they arrive, so memory does not grow with n.
+            pending: set[Future[list[DesignResult]]] = set()
+            try:
+                for c in chunks:
+                    pending.add(pool.submit(_evaluate_chunk, c, scenario, 1))
+                    if len(pending) >= 2 * jobs:
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for f in finished:
+                            take(f.result())
+                for f in pending:
+                    take(f.result())
+            except BaseException:
+                # An interrupt does not wait for the chunks in flight (~0.2-1 s each): a
+                # sweep writes nothing, so its workers can simply end.
+                for proc in set(multiprocessing.active_children()) - before:
+                    proc.kill()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    summary.wall = time.perf_counter() - start
+    return summary
+
+
+def _ignore(message: str) -> None:
+    """MuJoCo's warnings are not printed: a run that leaves the rails is reported by the
+    dynamics verdict (diverged at step k), and the default handler writes to stdout (which
+    would corrupt --json) and MUJOCO_LOG.TXT into the current directory."""
+
+
+def _pool_worker() -> None:
+    """A sweep worker: MuJoCo quiet, and ended with the process that started it."""
+    quiet_mujoco()
+    end_with_parent()
+
+
+def quiet_mujoco() -> None:
+    """Route MuJoCo's warnings of this process to `_ignore` (also a pool initializer)."""
+    mujoco.set_mju_user_warning(_ignore)
+
+
+def summary_text(summary: SweepSummary) -> str:
+    """The human summary: pass count, worst error per verdict and its design, speed."""
+    sized = f", sizes {summary.sizes[0]:g}..{summary.sizes[1]:g} m" if summary.sizes else ""
+    lines = [
+        f"{summary.kind}: {summary.passed}/{summary.done} designs passed "
+        f"(seed {summary.seed}{sized}, {summary.executor} x {summary.jobs})"
+    ]
+    for name, w in summary.worst.items():
+        if w.design is None:
+            continue
+        params = ", ".join(f"{k}={v:.4g}" for k, v in w.design.parameters)
+        lo, hi = w.design.stroke
+        b = w.design.branch
+        branch = ", ".join(f"{x:+d}" for x in b) if isinstance(b, tuple) else f"{b:+d}"
+        lines.append(
+            f"  worst {name:<10} {w.error:9.3g}  design #{w.design.index} ({params}, "
+            f"branch {branch}, stroke [{lo:.4g}, {hi:.4g}])"
+        )
+    for index, why in summary.failures:
+        lines.append(f"  FAILED design #{index}: {why}")
+    if summary.failed > len(summary.failures):
+        lines.append(f"  ... and {summary.failed - len(summary.failures)} more failures")
+    lines.append(
+        f"  {summary.steps:,} simulated steps in {summary.wall:.2f} s wall: "
+        f"{summary.steps_per_second:,.0f} steps/s (model building included)"
+    )
+    return "\n".join(lines)
+
+
+def command(args: Any) -> int:
+    """`sim-validate sweep`: exit 0 every design passed, 1 one failed (all drawn designs are
+    correct by construction), 2 bad usage (raised as SimValidateError, turned into exit 2
+    by the CLI)."""
+    import sys
+
+    from sim_validate.runtime.summary import to_json_text
+
+    scenario = Scenario(duration=args.duration, timestep=args.dt)
+    check_request(args.kind, args.n)
+    sizes = parse_sizes(args.scale) if args.scale is not None else None
+    pool = args.jobs if args.executor == "processes" and args.jobs > 1 else 0
+    check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design", processes=pool)
+    quiet_mujoco()
+    bar: Any = None
+    if not args.json and sys.stdout.isatty() and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=args.n, unit="design", desc=args.kind)
+    try:
+        summary = run_sweep(
+            args.kind,
+            args.n,
+            args.seed,
+            scenario=scenario,
+            executor=args.executor,
+            jobs=args.jobs,
+            progress=bar.update if bar is not None else None,
+            sizes=sizes,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        sys.stdout.write(to_json_text(summary.to_json()))  # inf (a diverged run) as null
+    else:
+        print(summary_text(summary))
+    return 0 if summary.failed == 0 else 1
