@@ -58,17 +58,20 @@ def write_summary(out: Path, document: dict[str, Any]) -> Path:
 
 
 def table(reports: Sequence[ModelReport]) -> str:
-    """One row per model: each verdict's error against its tolerance, PASS or FAIL."""
-    head = f"{'model':<16} {'verdict':<12} {'error':>10} {'tolerance':>10}  result"
+    """One row per verdict: its error against its tolerance, PASS or FAIL, and the cause
+    of a failure. The model column is as wide as the longest name, so columns stay put."""
+    width = max([len("model"), *(len(r.name) for r in reports)])
+    head = f"{'model':<{width}} {'verdict':<12} {'error':>10} {'tolerance':>10}  result  cause"
     lines = [head, "-" * len(head)]
     for r in reports:
         for key, v in r.verdicts.items():
             extra = ""
             if key == "dynamics" and v.details.get("order") is not None:
                 extra = f"  (order {v.details['order']:.2f})"
+            result = "PASS" if v.passed else "FAIL"
             lines.append(
-                f"{r.name:<16} {key:<12} {v.error:>10.2e} {v.tolerance:>10.1e}  "
-                f"{'PASS' if v.passed else 'FAIL'} [{v.unit}]{extra}"
+                f"{r.name:<{width}} {key:<12} {v.error:>10.2e} {v.tolerance:>10.1e}  "
+                f"{result:<6}  {v.cause or '-':<13} [{v.unit}]{extra}"
             )
     n_pass = sum(r.passed for r in reports)
     lines.append(f"{n_pass}/{len(reports)} models passed")
