@@ -26,10 +26,10 @@ def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, 
     over the whole stroke [s_lo, s_hi] the rod's inner end (s - rod from F) stays inside
     the barrel with a margin, and at s_lo the barrel ends a tenth of s_lo short of Q.
 
-    Until issue 12 the barrel was 0.9 s_lo long from F and the rod 0.8 s_lo: on the
-    bundled crank (stroke 0.26-0.73 m) the rod left the barrel for more than half the
-    stroke. Now the barrel is s_hi - s_lo + 2 margins longer than the stroke needs and may
-    reach behind the pivot P (a trunnion mount). The drawn capsules are massless; the
+    A barrel of 0.9 s_lo from F and a rod of 0.8 s_lo would let the rod leave the barrel
+    for more than half the bundled crank's stroke (0.26-0.73 m); so the barrel is
+    s_hi - s_lo + 2 margins longer than the stroke needs and may reach behind the pivot P
+    (a trunnion mount). The drawn capsules are massless; the
     masses stay those of the old capsules (invisible ballast geoms). Weighed as steel
     instead (cylinder 1.82 -> 3.67 kg, piston 1.16 -> 2.82 kg on the bundled crank), they
     moved the dynamics errors by up to 10 % and hid a fault: the bundled crank with its
@@ -83,9 +83,9 @@ def cylinder_crank(
     a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4")
     if np.linalg.norm(a.p("F") - a.p("P")) > 1e-9 * a.scale:
         a.capsule("cylinder", "offset_arm", a.p("P"), a.p("F"), "cylinder")
-    # The drawn barrel and rod cover the stroke; their masses stay those of the capsules
-    # the builder had before issue 12 (ballast: the dynamics, and every figure measured
-    # on the bundled models, unchanged; see _barrel_and_rod).
+    # The drawn barrel and rod cover the stroke and are massless; the masses are those of
+    # plain capsules from P to F and along the rod, carried by invisible ballast geoms
+    # (the dynamics the baseline measures; see _barrel_and_rod).
     back, front, rod = _barrel_and_rod(stroke, a.radius)
     a.shape_only(
         a.capsule("cylinder", "barrel", a.p("F") - back * u, a.p("F") + front * u, "cylinder", 1.5)
