@@ -56,7 +56,7 @@ class Loop:
 class ModelMetadata:
     """Everything the harness needs to know about a model without reading its bodies."""
 
-    kind: str  # chain kind, e.g. "cylinder-crank"; see analytic.kinds
+    kind: str  # chain kind, e.g. "cylinder-crank"; see mjcf.kinds
     parameters: dict[str, float]  # the analytic chain's parameters by name, SI units
     units: dict[str, str]  # unit of each parameter: "m" or "rad"
     branch: Any  # the branch argument of the analytic chain: +1/-1, or a pair in series

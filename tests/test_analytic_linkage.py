@@ -28,10 +28,10 @@ from analytic import (
     Revolute,
     SingularityError,
     SingularityKind,
-    linkage_kinds,
     singularities_along,
 )
 from analytic.chain import wrap_angle
+from analytic.linkage import kinds as linkage_kinds
 
 # Linkage against closed form, over the stroke (101 inputs, ends excluded, every branch).
 # Measured on 2 chains of each kind (seeded): coordinates within 4.1e-14 (rad or m, the

@@ -34,6 +34,7 @@ from sim_validate.cli.arguments import (
     integer,
     output_directory,
 )
+from sim_validate.cli.exit_codes import EXIT_OUTPUT, EXIT_PASSED, EXIT_USAGE
 from sim_validate.cli.new import add_new_parser, parameter_help
 from sim_validate.cli.run import check_command, run_command
 from sim_validate.harness.scenario import Scenario
@@ -43,7 +44,6 @@ if TYPE_CHECKING:
 
 __all__ = ["build_parser", "main", "parameter_help"]
 
-EXIT_PASSED, EXIT_FAILED, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3
 
 DEFAULT = Scenario()  # the defaults of every scenario option
 

@@ -18,13 +18,13 @@ from typing import TYPE_CHECKING
 
 from analytic.errors import SimValidateError
 from sim_validate.cli.arguments import shown
+from sim_validate.cli.exit_codes import EXIT_FAILED, EXIT_PASSED
 from sim_validate.errors import UsageError
 from sim_validate.harness.scenario import Scenario
 
 if TYPE_CHECKING:
     from sim_validate.validate import ModelReport
 
-EXIT_PASSED, EXIT_FAILED = 0, 1
 
 ORDER_LEGEND = (
     "(order p): the dynamics error's order of convergence, p = log2(error at dt / error at\n"

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from enum import StrEnum
 from typing import Any
 
 import mujoco
@@ -36,7 +37,15 @@ from sim_validate.harness.trace import FloatArray
 
 HARNESS_SERVO = "sim_validate:input_servo"
 
-POSITION, HARNESS = "position servo", "harness servo"
+
+class DriveMode(StrEnum):
+    """Who follows the plan: the model's own position servo, or one the harness adds."""
+
+    POSITION = "position servo"
+    HARNESS = "harness servo"
+
+
+POSITION, HARNESS = DriveMode.POSITION, DriveMode.HARNESS
 
 
 @dataclass(frozen=True)
@@ -44,7 +53,7 @@ class Drive:
     """Which actuator moves the input, and how."""
 
     actuator: str  # the one following the plan's positions, by its name in the model
-    mode: str  # POSITION or HARNESS
+    mode: DriveMode
     replaces: str = ""  # with HARNESS: the model's own actuator on the input
     velocity: bool = False  # with HARNESS: that actuator is a velocity servo, fed the rate
 
@@ -57,7 +66,7 @@ class Drive:
         }
 
 
-def actuator_mode(model: mujoco.MjModel, aid: int) -> str:
+def actuator_mode(model: mujoco.MjModel, aid: int) -> DriveMode:
     """POSITION or HARNESS for actuator `aid` (module docstring)."""
     fixed_gain = model.actuator_gaintype[aid] == mujoco.mjtGain.mjGAIN_FIXED
     affine_bias = model.actuator_biastype[aid] == mujoco.mjtBias.mjBIAS_AFFINE

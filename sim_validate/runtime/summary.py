@@ -10,13 +10,11 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from mjcf.io.atomic import write_text
 from sim_validate import __version__
 from sim_validate.harness.scenario import Scenario
 from sim_validate.runtime.summary_file import SCHEMA_VERSION
@@ -50,11 +48,6 @@ def _finite(value: Any) -> Any:
 
 def to_json_text(document: dict[str, Any]) -> str:
     return json.dumps(_finite(document), indent=2, allow_nan=False) + "\n"
-
-
-def write_summary(out: Path, document: dict[str, Any]) -> Path:
-    """Write OUT/summary.json atomically."""
-    return write_text(out / "summary.json", to_json_text(document))
 
 
 def table(reports: Sequence[ModelReport]) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 
 from analytic.cylinder_crank import CylinderCrank
 from mjcf.build.servo import holding_gains, static_load
+from mjcf.kinds import DEAD_CENTRE
 from mjcf.metadata import JointMap, ModelMetadata
 from sim_validate.harness.compare import SETTLE_TIME, joint_columns, pair, pairing_rule
 from sim_validate.harness.instrument import Instrumented, instrument
@@ -242,7 +243,7 @@ def dead_centre_run(
             "integrator does not resolve: reduce the timestep"
         )
     verdict = Verdict(
-        "dead-centre",
+        DEAD_CENTRE,
         not findings,
         error,
         DEAD_CENTRE_RATE_TOL,
@@ -311,7 +312,7 @@ def _trace(subject: Subject, run: CrankRun) -> Trace:
     drawn = drawing.draw(instrumented, traj.time[:-1], traj.qpos[:-1])
     return Trace(
         name=subject.name,
-        scenario="dead-centre",
+        scenario=DEAD_CENTRE,
         time=run.t,
         input_name=chain.output_name,
         input_unit="rad",
