@@ -75,18 +75,6 @@ class Mismatch(NamedTuple):
         return f"{self.parameter}: declared {self.declared!r}, measured {self.measured!r}"
 
 
-def plane_basis(normal: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Unit vectors (e1, e2) spanning the plane normal to `normal` (unit), with
-    e1 x e2 = normal, so that counter-clockwise about the normal is e1 -> e2: e1 is world
-    x projected onto the plane (world y where x is the normal). For normal (0, -1, 0),
-    e1 = x and e2 = z exactly: the builder's x-z plane."""
-    n = np.asarray(normal, dtype=np.float64)
-    ref = np.eye(3)[0] if abs(float(n[0])) < 0.9 else np.eye(3)[1]
-    e1 = ref - float(ref @ n) * n
-    e1 = e1 / np.linalg.norm(e1)
-    return np.asarray(e1, dtype=np.float64), np.asarray(np.cross(n, e1), dtype=np.float64)
-
-
 def plane_normal(model: mujoco.MjModel, data: mujoco.MjData, md: ModelMetadata) -> FloatArray:
     """The mechanism's plane normal: the sum of sign * axis over the mapped hinges,
     normalised ((0, -1, 0) if none). A hinge turns its child counter-clockwise about it."""

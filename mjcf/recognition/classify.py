@@ -10,7 +10,7 @@ else is refused with why (`Refused`: spatial or unknown topology) and what was f
 kind is never guessed.
 
 Plane: normal to the hinge axes (the direction most of them point along), in-plane
-coordinates (e1, e2) from `mjcf.model.measure.plane_basis`, so a hinge turning its child
+coordinates (e1, e2) from `mjcf.model.kind_measures.plane_basis`, so a hinge turning its child
 counter-clockwise about the normal has sign +1. Link angles are the chain's coordinates:
 a hinge between parent link a and child link b measures angle(b) - angle(a), which is
 `pose[coordinate] - pose[relative_to]` with the links' coordinates below.

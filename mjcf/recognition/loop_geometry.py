@@ -2,7 +2,7 @@
 its input at qpos0 and its branch, and each joint's coordinate, role and sign.
 
 Plane: normal n (chosen by `mjcf.recognition.classify`), in-plane coordinates (e1, e2) from
-`mjcf.model.measure.plane_basis`, so that a hinge turning its child counter-clockwise about n
+`mjcf.model.kind_measures.plane_basis`, so that a hinge turning its child counter-clockwise about n
 has sign +1. Link angles are the chain's coordinates: a hinge between parent link a and
 child link b measures angle(b) - angle(a), which is `pose[coordinate] - pose[relative_to]`
 with the links' coordinates of the kind's signature (a link that does not turn, a slider,

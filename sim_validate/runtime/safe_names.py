@@ -38,6 +38,7 @@ def output_name(name: str) -> str:
         safe = "model"
     if _size(safe) > MAX_NAME:
         digest = hashlib.blake2b(name.encode("utf-8", "surrogatepass"), digest_size=4)
+        safe = safe[:MAX_NAME]  # a character is at least one byte: cut first, then trim
         while _size(safe) > MAX_NAME - _HASH_DIGITS - 1:
             safe = safe[:-1]
         safe = f"{safe}-{digest.hexdigest()}"
