@@ -197,7 +197,11 @@ def tracking_of(subject: Subject, run: ScenarioRun) -> dict[str, float]:
     )
     n = len(run.paired.time)
     simulated = out.analytic(run.paired.qpos[:, qadr])
-    diff = simulated - run.plan.output[:n]
+    planned = run.plan.output[:n]
+    if out.relative_to:  # the joint measures the output from another link (a re-cut tree)
+        pose = {**chain.pose(run.plan.x[:n], branch=meta.branch), chain.input_name: run.plan.x[:n]}
+        planned = pose[out.coordinate] - pose[out.relative_to]
+    diff = simulated - planned
     if chain.output_unit == "rad":
         diff = wrap_angle(diff)
     settled = run.comparison.judged if run.comparison is not None else np.ones(n, dtype=bool)
