@@ -19,7 +19,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
+import mujoco
 import pytest
+
+from mjcf.build.xml_writer import to_xml
+from mjcf.bundled import BUNDLED
 
 RERUN = Path(sys.executable).parent / "rerun"
 CLI = [sys.executable, "-m", "sim_validate.cli.main"]
@@ -31,6 +35,28 @@ FAST = ("--duration", "0.5")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 RunCli = Callable[..., "subprocess.CompletedProcess[str]"]
+
+
+# -- bundled models altered with MjSpec, as their users alter them --------------------------
+
+SpecEdit = Callable[[mujoco.MjSpec], None]
+
+
+def altered_bundled(directory: Path, name: str, edit: SpecEdit, tag: str) -> Path:
+    """A copy of bundled model `name` with `edit` applied, written to `directory/NAME-TAG.xml`."""
+    spec = mujoco.MjSpec.from_file(str(BUNDLED[name].path))
+    edit(spec)
+    path = directory / f"{name}-{tag}.xml"
+    path.write_text(to_xml(spec, {}))
+    return path
+
+
+def default_softness(spec: mujoco.MjSpec) -> None:
+    """Every closure at MuJoCo's default solref and solimp: a correct model whose dynamics
+    verdicts fail with cause compliance (tests/test_verdict_causes.py measures it)."""
+    for e in spec.equalities:
+        e.solref = [0.02, 1.0]
+        e.solimp = [0.9, 0.95, 0.001, 0.5, 2.0]
 
 
 def cli_env(tmp: Path) -> dict[str, str]:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import mujoco
 import pytest
+from conftest import altered_bundled
 
-from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
 from sim_validate.errors import MobilityError
 from sim_validate.harness.scenario import Scenario
@@ -20,14 +20,6 @@ from sim_validate.verdicts.dynamics import MIN_COVERAGE
 from sim_validate.verdicts.verdict import order_reading
 
 Edit = Callable[[mujoco.MjSpec], None]
-
-
-def _altered(tmp_path: Path, name: str, edit: Edit, tag: str) -> Path:
-    spec = mujoco.MjSpec.from_file(str(BUNDLED[name].path))
-    edit(spec)
-    path = tmp_path / f"{name}-{tag}.xml"
-    path.write_text(to_xml(spec, {}))
-    return path
 
 
 def _tilt(joint: str, degrees: float) -> Edit:
@@ -45,7 +37,7 @@ def _tilt(joint: str, degrees: float) -> Edit:
 )  # fmt: skip
 def test_a_tilted_hinge_is_named_with_its_angle(tmp_path: Path, name: str, joint: str) -> None:
     with pytest.raises(MobilityError, match=rf"hinge '{joint}' is tilted 1 deg") as caught:
-        validate_model(_altered(tmp_path, name, _tilt(joint, 1.0), "tilt"))
+        validate_model(altered_bundled(tmp_path, name, _tilt(joint, 1.0), "tilt"))
     assert "exactly one <connect>" not in str(caught.value)
 
 
@@ -54,7 +46,7 @@ def test_an_inactive_equality_is_named_as_inactive(tmp_path: Path) -> None:
         spec.equalities[0].active = False
 
     with pytest.raises(MobilityError, match=r"equality 'loop_Q' is inactive"):
-        validate_model(_altered(tmp_path, "cylinder-crank", inactive, "inactive"))
+        validate_model(altered_bundled(tmp_path, "cylinder-crank", inactive, "inactive"))
 
 
 def test_a_divergence_the_servo_drives_is_named_with_kv_dt_and_the_bound(tmp_path: Path) -> None:
@@ -64,7 +56,9 @@ def test_a_divergence_the_servo_drives_is_named_with_kv_dt_and_the_bound(tmp_pat
         bias[2] *= 40
         act.biasprm = bias
 
-    dyn = validate_model(_altered(tmp_path, "cylinder-crank", damped, "kv")).verdicts["dynamics"]
+    dyn = validate_model(altered_bundled(tmp_path, "cylinder-crank", damped, "kv")).verdicts[
+        "dynamics"
+    ]
     assert (dyn.passed, dyn.cause) == (False, "divergence")
     assert dyn.details["servo_driven"] is True
     (finding,) = dyn.findings
@@ -78,7 +72,9 @@ def test_a_closure_divergence_is_not_blamed_on_the_servo(tmp_path: Path) -> None
         for e in spec.equalities:
             e.solref = [5e-5, 0.01]
 
-    dyn = validate_model(_altered(tmp_path, "slider-crank", stiff, "stiff")).verdicts["dynamics"]
+    dyn = validate_model(altered_bundled(tmp_path, "slider-crank", stiff, "stiff")).verdicts[
+        "dynamics"
+    ]
     assert (dyn.passed, dyn.cause) == (False, "divergence")
     assert dyn.details["servo_driven"] is False
     assert "solref time constant" in dyn.findings[0]
@@ -120,7 +116,9 @@ def test_a_load_its_servo_cannot_hold_is_named(tmp_path: Path) -> None:
     def heavy(spec: mujoco.MjSpec) -> None:  # a 45 t bucket on the bundled servo
         spec.geom("bucket_mass").mass = 100 * spec.geom("bucket_mass").mass
 
-    dyn = validate_model(_altered(tmp_path, "excavator", heavy, "heavy")).verdicts["dynamics"]
+    dyn = validate_model(altered_bundled(tmp_path, "excavator", heavy, "heavy")).verdicts[
+        "dynamics"
+    ]
     assert (dyn.passed, dyn.cause) == (False, "tracking")
     assert "cannot hold the mechanism's load" in dyn.findings[0]
     assert not any("compliance" in f or "too soft" in f for f in dyn.findings)
@@ -138,7 +136,7 @@ def test_an_output_off_its_plan_fails_tracking(tmp_path: Path) -> None:
         bias[1:3] *= 1e-4
         act.gainprm, act.biasprm = gain, bias
 
-    path = _altered(tmp_path, "four-bar", soft, "soft")
+    path = altered_bundled(tmp_path, "four-bar", soft, "soft")
     dyn = validate_model(path, scenario=Scenario(gravity=False)).verdicts["dynamics"]
     assert (dyn.passed, dyn.cause) == (False, "tracking"), dyn.findings
     assert dyn.details["tracking"]["relative"] > 0.05
@@ -155,7 +153,7 @@ def test_every_bundled_model_judges_its_stroke_or_fails_coverage(
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
 
     for duration in (2.0, 0.5):
-        path = _altered(tmp_path, name, edit, f"{integrator}-{duration}")
+        path = altered_bundled(tmp_path, name, edit, f"{integrator}-{duration}")
         dyn = validate_model(path, scenario=Scenario(duration=duration)).verdicts["dynamics"]
         judged = dyn.coverage["usable_fraction"] >= MIN_COVERAGE
         assert judged or dyn.cause == "coverage", (duration, dyn.coverage, dyn.findings)

@@ -6,10 +6,9 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import mujoco
 import pytest
+from conftest import altered_bundled, default_softness
 
-from mjcf.build.xml_writer import to_xml
 from mjcf.bundled import BUNDLED
 
 pytest_plugins = ["pytester"]
@@ -27,18 +26,6 @@ def project(pytester: pytest.Pytester) -> pytest.Pytester:
     return pytester
 
 
-def _soft(tmp: Path) -> Path:
-    """The bundled cylinder crank with its closure at MuJoCo's default softness: its
-    dynamics verdicts fail with cause compliance (tests/test_verdict_causes.py)."""
-    spec = mujoco.MjSpec.from_file(str(BUNDLED["cylinder-crank"].path))
-    for e in spec.equalities:
-        e.solref = [0.02, 1.0]
-        e.solimp = [0.9, 0.95, 0.001, 0.5, 2.0]
-    path = tmp / "soft.xml"
-    path.write_text(to_xml(spec, {}))
-    return path
-
-
 def _cases(report: Path) -> dict[str, ET.Element]:
     """JUnit test cases by 'classname::name' (pytest writes `mjcf/x.xml::chain::verdict` as
     classname `mjcf.x.xml.chain`, name `verdict`)."""
@@ -48,7 +35,8 @@ def _cases(report: Path) -> dict[str, ET.Element]:
 
 @pytest.mark.slow
 def test_one_case_per_verdict_and_only_the_soft_closure_fails(project: pytest.Pytester) -> None:
-    _soft(project.path)
+    soft = altered_bundled(project.path, "cylinder-crank", default_softness, "soft")
+    soft.rename(project.path / "soft.xml")
     models = [f"mjcf/{f}" for f in BUNDLED_FILES]
     result = project.runpytest(
         "--sim-validate", *models, "soft.xml", "--junitxml=r.xml", "-p", "no:cacheprovider"
@@ -97,7 +85,8 @@ def test_other_xml_and_runs_without_the_option_are_left_alone(project: pytest.Py
 
 
 def test_the_fixture_fails_a_test_with_the_explanation(pytester: pytest.Pytester) -> None:
-    soft = _soft(pytester.path)
+    soft = altered_bundled(pytester.path, "cylinder-crank", default_softness, "soft")
+    soft = soft.rename(pytester.path / "soft.xml")
     pytester.makepyfile(
         f"""
         def test_soft(sim_validate):

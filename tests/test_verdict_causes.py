@@ -13,6 +13,7 @@ from pathlib import Path
 
 import mujoco
 import pytest
+from conftest import altered_bundled, default_softness
 
 from mjcf.build.builder import new_model
 from mjcf.build.xml_writer import to_xml
@@ -22,14 +23,6 @@ from sim_validate.harness.scenario import Scenario
 from sim_validate.validate import ModelReport, validate_model
 
 Edit = Callable[[mujoco.MjSpec], None]
-
-
-def _altered(tmp_path: Path, name: str, edit: Edit, tag: str) -> Path:
-    spec = mujoco.MjSpec.from_file(str(BUNDLED[name].path))
-    edit(spec)
-    path = tmp_path / f"{name}-{tag}.xml"
-    path.write_text(to_xml(spec, {}))
-    return path
 
 
 def _gear2(spec: mujoco.MjSpec) -> None:
@@ -99,12 +92,6 @@ def _solimp(spec: mujoco.MjSpec) -> None:
         e.solimp = [0.3, 0.4, 0.001, 0.5, 2.0]
 
 
-def _both(spec: mujoco.MjSpec) -> None:
-    for e in spec.equalities:
-        e.solref = [0.02, 1.0]
-        e.solimp = [0.9, 0.95, 0.001, 0.5, 2.0]  # MuJoCo's defaults
-
-
 def _timestep_too_large(spec: mujoco.MjSpec) -> None:
     # A closure in the standard form at 5 ms, run at 8 ms: MuJoCo's refsafe raises the time
     # constant to 2 dt = 16 ms, softer than written, by the timestep (1.7e-4, order 1.95;
@@ -139,7 +126,7 @@ CORRECT: list[tuple[str, Edit, str]] = [
 def test_physics_that_keeps_the_kinematics_passes(
     tmp_path: Path, name: str, edit: Edit, tag: str
 ) -> None:
-    report = validate_model(_altered(tmp_path, name, edit, tag))
+    report = validate_model(altered_bundled(tmp_path, name, edit, tag))
     assert report.passed, report.explain()
     dyn = report.verdicts["dynamics"]
     assert dyn.coverage["planned_fraction"] >= 0.9
@@ -147,10 +134,10 @@ def test_physics_that_keeps_the_kinematics_passes(
 
 
 def test_the_models_own_timestep_is_used(tmp_path: Path) -> None:
-    report = validate_model(_altered(tmp_path, "cylinder-crank", _own_timestep, "dt"))
+    report = validate_model(altered_bundled(tmp_path, "cylinder-crank", _own_timestep, "dt"))
     assert report.verdicts["dynamics"].details["timestep"] == 5e-4
     asked = validate_model(
-        _altered(tmp_path, "cylinder-crank", _own_timestep, "dt2"),
+        altered_bundled(tmp_path, "cylinder-crank", _own_timestep, "dt2"),
         scenario=Scenario(timestep=1e-3),
     )
     assert asked.verdicts["dynamics"].details["timestep"] == 1e-3
@@ -164,7 +151,7 @@ def test_a_short_duration_passes_correct_models() -> None:
 
 @pytest.mark.parametrize("name", ["excavator", "four-bar", "cylinder-crank"])
 def test_a_gear_the_ctrlrange_was_not_scaled_for_fails_coverage(tmp_path: Path, name: str) -> None:
-    report = validate_model(_altered(tmp_path, name, _gear2, "gear2"))
+    report = validate_model(altered_bundled(tmp_path, name, _gear2, "gear2"))
     dyn = report.verdicts["dynamics"]
     assert (dyn.passed, dyn.cause) == (False, "coverage")
     assert dyn.coverage["planned_fraction"] < 0.9
@@ -176,14 +163,16 @@ def test_a_velocity_servo_too_slow_for_the_duration_fails_coverage(tmp_path: Pat
         _velocity_servo(spec)
         spec.actuators[0].ctrlrange = [-0.05, 0.05]  # [m/s]: the stroke needs ~20 s
 
-    report = validate_model(_altered(tmp_path, "cylinder-crank", slow, "slow"))
+    report = validate_model(altered_bundled(tmp_path, "cylinder-crank", slow, "slow"))
     dyn = report.verdicts["dynamics"]
     assert (dyn.passed, dyn.cause) == (False, "coverage")
     assert any("--duration" in f for f in dyn.findings)
 
 
 def test_a_ctrlrange_narrower_than_the_stroke_fails_coverage(tmp_path: Path) -> None:
-    report = validate_model(_altered(tmp_path, "cylinder-crank", _narrow_ctrlrange, "narrow"))
+    report = validate_model(
+        altered_bundled(tmp_path, "cylinder-crank", _narrow_ctrlrange, "narrow")
+    )
     dyn = report.verdicts["dynamics"]
     assert (dyn.passed, dyn.cause) == (False, "coverage")
 
@@ -192,16 +181,16 @@ def test_an_output_equal_to_the_input_is_refused(tmp_path: Path) -> None:
     def output_is_input(spec: mujoco.MjSpec) -> None:
         spec.text("sim_validate:output_joints").data = "piston_slide"
 
-    path = _altered(tmp_path, "cylinder-crank", output_is_input, "same")
+    path = altered_bundled(tmp_path, "cylinder-crank", output_is_input, "same")
     with pytest.raises(MetadataError, match="is the input joint"):
         validate_model(path)
 
 
 @pytest.mark.parametrize(
-    ("edit", "tag"), [(_solref, "solref"), (_solimp, "solimp"), (_both, "both")]
+    ("edit", "tag"), [(_solref, "solref"), (_solimp, "solimp"), (default_softness, "both")]
 )
 def test_softened_closures_fail_with_compliance(tmp_path: Path, edit: Edit, tag: str) -> None:
-    report = validate_model(_altered(tmp_path, "cylinder-crank", edit, tag))
+    report = validate_model(altered_bundled(tmp_path, "cylinder-crank", edit, tag))
     verdicts = _verdicts(report)
     assert verdicts["geometry"] == (True, None) and verdicts["kinematics"] == (True, None)
     assert verdicts["dynamics"] == (False, "compliance")
@@ -209,7 +198,7 @@ def test_softened_closures_fail_with_compliance(tmp_path: Path, edit: Edit, tag:
 
 
 def test_a_timestep_too_large_for_the_closure_fails_with_integration(tmp_path: Path) -> None:
-    report = validate_model(_altered(tmp_path, "cylinder-crank", _timestep_too_large, "dt"))
+    report = validate_model(altered_bundled(tmp_path, "cylinder-crank", _timestep_too_large, "dt"))
     dyn = report.verdicts["dynamics"]
     assert (dyn.passed, dyn.cause) == (False, "integration")
     assert any("reduce the timestep" in f for f in dyn.findings)

@@ -53,13 +53,7 @@ def read_bytes(path: str | os.PathLike[str], *, cap: int, what: str = "file") ->
     except OSError as exc:
         raise BoundedReadError(f"cannot read {what} '{p}': {exc.strerror}") from None
     try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise BoundedReadError(f"cannot read {what} '{p}': it is {file_kind(st.st_mode)}")
-        if st.st_size > cap:
-            raise BoundedReadError(
-                f"{what} '{p}' is {st.st_size:,} bytes, over the {cap:,} bytes the suite reads"
-            )
+        _require_regular(os.fstat(fd), p, cap=cap, what=what)
         chunks, left = [], cap + 1
         while left > 0:
             chunk = os.read(fd, min(left, 1 << 20))
@@ -87,7 +81,10 @@ def check_regular(path: str | os.PathLike[str], *, cap: int, what: str) -> None:
         return
     if stat.S_ISDIR(st.st_mode):
         return
-    p = os.fspath(path)
+    _require_regular(st, os.fspath(path), cap=cap, what=what)
+
+
+def _require_regular(st: os.stat_result, p: str, *, cap: int, what: str) -> None:
     if not stat.S_ISREG(st.st_mode):
         raise BoundedReadError(f"cannot read {what} '{p}': it is {file_kind(st.st_mode)}")
     if st.st_size > cap:
