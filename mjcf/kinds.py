@@ -27,6 +27,7 @@ from analytic.chain import Chain
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
+from analytic.linkage import flat
 from analytic.series import SECOND_PREFIX, Series
 from analytic.slider_crank import SliderCrank
 from mjcf.build import design_ranges
@@ -35,6 +36,9 @@ from mjcf.build.design_ranges import ParameterRanges
 # The scenario that drives a cylinder crank through its dead centre
 # (sim_validate.verdicts.dead_centre).
 DEAD_CENTRE = "dead-centre"
+
+# The kind of a recognised linkage that is none of the others (`analytic.linkage.flat`).
+PLANAR_LINKAGE = "planar-linkage"
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,12 @@ class KindRecord:
     ranges: ParameterRanges  # what the design sweeps draw
     signature: Signature  # how recognition finds and names it
     scenarios: tuple[str, ...] = field(default=())  # scenarios beyond the stroke
+    # A kind whose parameters describe its own topology (any planar linkage): the units of
+    # a given parameter set (ParameterError if malformed), instead of a fixed `parameters`.
+    units_of: Callable[[Mapping[str, float]], dict[str, str]] | None = None
+    # ...and its geometry measured from the whole model, (model, data, metadata, plane) ->
+    # CycleMeasure, instead of `measure` on the loops normalised to a signature.
+    measure_model: LazyFunction | None = None
 
     @property
     def units(self) -> dict[str, str]:
@@ -226,6 +236,21 @@ KINDS: dict[str, KindRecord] = {
                 parts=(CylinderCrank.kind, FourBar.kind),
             ),
         ),
+        KindRecord(
+            name=PLANAR_LINKAGE,
+            description="any planar loop set of hinges and slides that is none of the kinds "
+            "above, as recognised in a model: one chain per input, the other inputs held",
+            parameters={},
+            make=flat.chain,
+            default_branch=1,
+            topology=LazyFunction("mjcf.recognition.linkage", "no_topology"),
+            actuator="",
+            measure=LazyFunction("mjcf.recognition.linkage", "no_topology"),
+            ranges=design_ranges.NONE,
+            signature=Signature(),
+            units_of=flat.parameter_units,
+            measure_model=LazyFunction("mjcf.recognition.linkage", "measure_linkage"),
+        ),
     )
 }
 
@@ -238,9 +263,13 @@ def kind_record(kind: str) -> KindRecord:
     return KINDS[kind]
 
 
-def parameter_units(kind: str) -> dict[str, str]:
-    """Unit ("m" or "rad") of each parameter of `kind`, by name."""
-    return kind_record(kind).units
+def parameter_units(kind: str, parameters: Mapping[str, float] | None = None) -> dict[str, str]:
+    """Unit ("m" or "rad") of each parameter of `kind`, by name (of `parameters`, for a
+    kind whose parameters describe its topology)."""
+    record = kind_record(kind)
+    if record.units_of is not None:
+        return record.units_of(parameters or {})
+    return record.units
 
 
 def make_chain(kind: str, parameters: Mapping[str, object]) -> Chain[Any]:
@@ -248,9 +277,13 @@ def make_chain(kind: str, parameters: Mapping[str, object]) -> Chain[Any]:
     (listing the known ones), for missing, unexpected or non-numeric parameters (naming
     the expected ones), and for parameters that describe no mechanism."""
     record = kind_record(kind)
-    expected = list(record.parameters)
+    if record.units_of is not None:  # the parameters say what they are
+        record.units_of(parameters)  # type: ignore[arg-type]
+        expected = list(parameters)
+    else:
+        expected = list(record.parameters)
     missing = [k for k in expected if k not in parameters]
-    unexpected = [k for k in parameters if k not in record.parameters]
+    unexpected = [k for k in parameters if k not in expected]
     if missing or unexpected:
         parts = []
         if missing:

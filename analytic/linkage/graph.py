@@ -19,7 +19,7 @@ from the ground, and one loop per joint not in the tree (L = J - N + 1 loops).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import NamedTuple
 
@@ -198,6 +198,38 @@ class LinkageGraph:
                 joints.append(edge.joint)
                 sense.append(-edge.sense)
         return Loop(tuple(links), tuple(joints), tuple(sense))
+
+    def held(self, names: tuple[str, ...]) -> LinkageGraph:
+        """The linkage with the joints `names` held at their known-pose values: each such
+        joint removed and its two links merged into one rigid link (every link's frame is
+        the plane frame at the known pose, so the merged link carries both links' joints
+        unchanged). ParameterError when holding one leaves a joint joining a link to itself
+        (the held joints close a loop of their own)."""
+        rename: dict[str, str] = {}
+
+        def root(link: str) -> str:
+            while link in rename:
+                link = rename[link]
+            return link
+
+        for name in names:
+            a, b = (root(x) for x in self.joints[self.index(name)].links)
+            if a == b:
+                raise ParameterError(f"holding {', '.join(names)} locks a loop of the linkage")
+            keep, gone = (b, a) if a != self.ground and b == self.ground else (a, b)
+            rename[gone] = keep
+        joints = []
+        for j in self.joints:
+            if j.name in names:
+                continue
+            links = (root(j.links[0]), root(j.links[1]))
+            if links[0] == links[1]:
+                raise ParameterError(
+                    f"holding {', '.join(names)} leaves joint {j.name!r} joining link "
+                    f"{links[0]!r} to itself"
+                )
+            joints.append(replace(j, links=links))
+        return LinkageGraph(tuple(joints), ground=self.ground)
 
     def gruebler_mobility(self) -> int:
         """Gruebler/Kutzbach count 3 (N - 1) - 2 J for 1-dof joints; the rank of the

@@ -113,8 +113,7 @@ class PlanarLinkage:
     @cached_property
     def size(self) -> float:
         """Length scale of the linkage [m]: the largest distance of two joint centres."""
-        p = np.array([j.at for j in self.graph.joints])
-        return float(max(np.max(np.hypot(*(p[:, None, :] - p[None, :, :]).T)), 1e-300))
+        return _size(self.graph)
 
     @cached_property
     def col_scale(self) -> FloatArray:
@@ -135,16 +134,7 @@ class PlanarLinkage:
         return np.asarray(c * self.col_scale[None, :] / self.row_scale[:, None], dtype=np.float64)
 
     def _independent_rows(self) -> np.ndarray:
-        c = self.equations.jacobian(self.q0)
-        all_rows = np.arange(c.shape[0])
-        c = c * self.col_scale[None, :] / self._row_scale(all_rows)[:, None]
-        keep: list[int] = []
-        for i in all_rows:
-            trial = c[np.array([*keep, i], dtype=int)]
-            s = np.linalg.svd(trial, compute_uv=False)
-            if s[-1] > RANK_TOL * max(1.0, s[0]):
-                keep.append(int(i))
-        return np.array(keep, dtype=int)
+        return independent_rows(self.graph)
 
     def residual(self, q: ArrayLike) -> FloatArray:
         """Every loop's residual at q, shape (3 L,): [x [m], y [m], angle [rad]] per loop."""
@@ -377,6 +367,35 @@ class PlanarLinkage:
             angle, shift = tf[joint.links[1]]
             out[joint.name] = _rotation(angle) @ np.array(joint.at) + shift
         return out
+
+
+def _size(graph: LinkageGraph) -> float:
+    p = np.array([j.at for j in graph.joints])
+    return float(max(np.max(np.hypot(*(p[:, None, :] - p[None, :, :]).T)), 1e-300))
+
+
+def independent_rows(graph: LinkageGraph) -> np.ndarray:
+    """Indices of a maximal set of independent rows of the loop equations' Jacobian at the
+    known pose (scaled: position rows by the linkage's size, slides times it)."""
+    equations = LoopEquations(graph)
+    c = equations.jacobian(np.array(equations.values))
+    size = _size(graph)
+    all_rows = np.arange(c.shape[0])
+    cols = np.array([size if isinstance(j, Prismatic) else 1.0 for j in graph.joints])
+    c = c * cols[None, :] / np.where(all_rows % 3 == 2, 1.0, size)[:, None]
+    keep: list[int] = []
+    for i in all_rows:
+        trial = c[np.array([*keep, i], dtype=int)]
+        s = np.linalg.svd(trial, compute_uv=False)
+        if s[-1] > RANK_TOL * max(1.0, s[0]):
+            keep.append(int(i))
+    return np.array(keep, dtype=int)
+
+
+def mobility(graph: LinkageGraph) -> int:
+    """Degrees of freedom of `graph` at its known pose: joints minus the rank of the loop
+    equations' Jacobian (Gruebler's count corrected for special geometry)."""
+    return len(graph.joints) - len(independent_rows(graph))
 
 
 def _rotation(angle: float) -> FloatArray:

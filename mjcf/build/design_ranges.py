@@ -144,3 +144,16 @@ EXCAVATOR = ParameterRanges(
     # bucket linkage assembles over a sliver of it is no machine anyone builds.
     reference_range=lambda chain: cast(Series, chain).first.input_range(),
 )
+
+
+def _not_drawn(rng: np.random.Generator) -> dict[str, float]:
+    from analytic.errors import ParameterError
+
+    raise ParameterError(
+        "a planar linkage recognised from a model has no family of designs to draw; "
+        "sweep one of the other kinds"
+    )
+
+
+# The recognised planar linkage (its parameters are its topology): no designs.
+NONE = ParameterRanges(ranges={}, draw=_not_drawn)

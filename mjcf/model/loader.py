@@ -207,7 +207,7 @@ def _check_chain(md: ModelMetadata, where: str) -> Chain[Any]:
         raise MetadataError(
             f"the metadata's {md.kind} parameters are invalid{where}: {exc}"
         ) from exc
-    units = parameter_units(md.kind)
+    units = parameter_units(md.kind, md.parameters)
     wrong = {k: u for k, u in md.units.items() if units.get(k) != u}
     if wrong:
         raise MetadataError(

@@ -156,8 +156,17 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     mujoco.mj_forward(model, data)
     normal = plane_normal(model, data, md)
     plane = Plane(normal)
-    cycles = _cycles(model, data, md)
-    found = kind_record(md.kind).measure(cycles, plane)
+    record = kind_record(md.kind)
+    if record.measure_model is not None:  # a linkage measured joint by joint
+        eq = mujoco.mjtObj.mjOBJ_EQUALITY
+        paths = [
+            loop_path(model, data, mujoco.mj_name2id(model, eq, lp.equality)) for lp in md.loops
+        ]
+        cycles = tuple(Cycle(p.pins, p.links, p) for p in paths)
+        found = record.measure_model(model, data, md, plane)
+    else:
+        cycles = _cycles(model, data, md)
+        found = record.measure(cycles, plane)
     if isinstance(found, str):
         raise ModelGeometryError(f"the model measures as no {md.kind}: {found}")
     params, x0, origin, ground = found.parameters, found.initial_input, found.origin, found.angle

@@ -82,6 +82,12 @@ def _normal(pins: list[Pin]) -> FloatArray | Refused:
     return np.asarray(n, dtype=np.float64)
 
 
+def plane_normal_of(paths: list[LoopPath]) -> FloatArray | Refused:
+    """The plane normal of the loops `paths` (the way most hinges point), or why they are
+    not planar."""
+    return _normal([p for path in paths for p in path.pins])
+
+
 def _shape(path: LoopPath, actuated: set[int], *, series: bool) -> tuple[str, Cycle] | Refused:
     """The kind of one loop and its cycle normalised to the kind's signature, or why not:
     the cycle of joint types (a connect closes a hinge) read either way round must be a

@@ -20,7 +20,7 @@ and free inputs' degrees of freedom.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -28,11 +28,12 @@ import numpy as np
 
 from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
-from mjcf.kinds import KINDS, parameter_units
+from mjcf.kinds import KINDS, PLANAR_LINKAGE, parameter_units
 from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model.compile import compile_spec
 from mjcf.model.constraints import mobility
-from mjcf.recognition.classify import UNKNOWN, Refused, classify, describe_loop
+from mjcf.recognition.classify import UNKNOWN, Refused, classify, describe_loop, plane_normal_of
+from mjcf.recognition.linkage import LinkageChainFound, linkage_chains
 from mjcf.recognition.loop_geometry import Classified
 from mjcf.recognition.model_stroke import input_stroke, model_range_fits
 from mjcf.recognition.tree import (
@@ -72,6 +73,9 @@ class RecognisedChain:
     loop_gap: float  # largest distance between a connect's two points at qpos0 [m]
     branch_error: float  # distance of the measured points from the branch's [m]
     findings: tuple[str, ...] = ()  # what is odd but not fatal (stroke clipped, no actuator)
+    # A planar linkage of mobility M (one chain per input): J of the whole linkage at qpos0,
+    # {"inputs", "outputs", "matrix"} in the model's joint coordinates.
+    linkage_jacobian: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -291,6 +295,38 @@ def _classified(
     return chains, unrecognised
 
 
+def _linkages(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    paths: list[LoopPath],
+    unrecognised: list[UnrecognisedLoop],
+    acts: dict[int, list[int]],
+) -> tuple[list[tuple[list[LoopPath], LinkageChainFound]], list[UnrecognisedLoop]]:
+    """The planar loop groups of no known kind handed to the general linkage
+    (`mjcf.recognition.linkage`): its chains, and the loops still not judged (why added)."""
+    unknown = {u.equality: u for u in unrecognised if u.reason == UNKNOWN}
+    ename = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_EQUALITY)
+    found, left = [], [u for u in unrecognised if u.reason != UNKNOWN]
+    for group in _groups(paths):
+        names = [ename(p.equality) for p in group]
+        if not all(n in unknown for n in names):
+            continue
+        normal = plane_normal_of(group)
+        got = (
+            normal if isinstance(normal, Refused)
+            else linkage_chains(spec, model, data, group, normal, acts)
+        )  # fmt: skip
+        if isinstance(got, list):
+            found += [(group, lk) for lk in got]
+            continue
+        left += [
+            replace(unknown[n], found=f"{unknown[n].found}; as a general linkage: {got.found}")
+            for n in names
+        ]
+    return found, left
+
+
 def _free_inputs(
     model: mujoco.MjModel, skip: set[int], acts: dict[int, list[int]]
 ) -> list[FreeInput]:
@@ -344,6 +380,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     welded = sorted({j for e in eqs.welds for j in path_joints(model, *equality_bodies(model, e))})
     acts = _actuators(model)
     chains, unrecognised = _classified(model, paths, _driven(model))
+    linkages, unrecognised = _linkages(spec, model, data, paths, unrecognised, acts)
     unrecognised += _not_judged(model, eqs)
     free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
@@ -355,6 +392,18 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
             name += "_"
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
+    for group, lk in linkages:
+        name = lk.name
+        while name in names:
+            name += "_"
+        names.append(name)
+        recognised.append(
+            RecognisedChain(
+                name, PLANAR_LINKAGE, name_of(model, mujoco.mjtObj.mjOBJ_BODY, group[0].ground),
+                dict(lk.parameters), lk.metadata, lk.chain, max(p.gap for p in group), 0.0,
+                lk.notes, lk.jacobian,
+            )
+        )  # fmt: skip
     _loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)

@@ -1,0 +1,294 @@
+"""A planar loop set that is none of the known kinds, handed to the general linkage
+(`analytic.linkage`): its graph read from the model, its mobility, and one chain per input.
+
+The graph: every hinge and slide on the loops' paths is a joint between its parent's and
+its child's rigid links (a link is the bodies between joints, named by its top body; the
+loops' common ground is "ground"), each connect a hinge at its point (a cut). Positions are
+in the plane normal to the hinges (`Plane`), at qpos0; a joint's coordinate is sign * qpos
+(sign +1 when its axis points along the plane normal), so every JointMap offset is zero.
+
+The inputs are the actuated joints, one per degree of freedom (the rank of the loop
+equations at qpos0). Each input becomes a chain of its own, of mobility one: the linkage
+with every other input held at qpos0 (`LinkageGraph.held`), its outputs every other joint;
+the harness holds those inputs while it drives this one (`sim_validate.harness.found`), so
+a mobility-two linkage is judged column by column of its 2-column J.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+
+from analytic.errors import SimValidateError
+from analytic.linkage import flat
+from analytic.linkage.graph import Joint, LinkageGraph, Prismatic, Revolute
+from analytic.linkage.planar import PlanarLinkage, mobility
+from mjcf.errors import ModelGeometryError
+from mjcf.kinds import PLANAR_LINKAGE
+from mjcf.metadata import JointMap, Loop, ModelMetadata
+from mjcf.model.constraints import FloatArray
+from mjcf.model.kind_measures import CycleMeasure, Plane
+from mjcf.recognition.model_stroke import input_stroke
+from mjcf.recognition.tree import LoopPath, loop_path, name_of
+
+CUT_PREFIX = "cut:"  # the linkage joint standing for a connect: "cut:" + its equality's name
+
+
+class LinkageGraphOf(NamedTuple):
+    """A model's loops as a linkage graph, and how its joints map onto the model's."""
+
+    graph: LinkageGraph
+    cuts: tuple[str, ...]  # joints that are connects
+    joint_ids: dict[str, int]  # linkage joint -> MuJoCo joint id (cuts excluded)
+    signs: dict[str, int]  # linkage joint -> sign of qpos in its coordinate
+
+
+class Refusal(NamedTuple):
+    """Why a loop set is not judged as a linkage."""
+
+    found: str
+
+
+def no_topology(*args: Any, **kwargs: Any) -> Any:
+    """The builder's topology and the signature measurer of the recognised linkage: it has
+    none (its parameters are its topology, read from a hand-written model)."""
+    raise ModelGeometryError(
+        "a planar-linkage chain is recognised from a model, not built or measured from a "
+        "signature; write the model by hand and run check on it"
+    )
+
+
+def _safe(name: str) -> str:
+    return "".join("_" if c in "|<>" else c for c in name) or "link"
+
+
+def linkage_graph(
+    model: mujoco.MjModel, data: mujoco.MjData, paths: list[LoopPath], plane: Plane
+) -> LinkageGraphOf | Refusal:
+    """The graph of the loops `paths` at the pose in `data` (module docstring)."""
+    grounds = {p.ground for p in paths}
+    if len(grounds) != 1:
+        return Refusal("loops sharing joints on different grounds")
+    ground = set().union(*(p.ground_link for p in paths))
+    bname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_BODY)
+    jname = functools.partial(name_of, model, mujoco.mjtObj.mjOBJ_JOINT)
+
+    def link(bodies: frozenset[int] | None) -> str:
+        if bodies is None or bodies & ground:
+            return flat.GROUND
+        return _safe(bname(min(bodies)))  # the top body: ids follow the tree
+
+    joints: dict[str, Joint] = {}
+    ids: dict[str, int] = {}
+    signs: dict[str, int] = {}
+    cuts = []
+    for path in paths:
+        if path.multi_joint_bodies:
+            return Refusal("a body carrying more than one joint of the loop")
+        k = len(path.pins)
+        for i, pin in enumerate(path.pins):
+            before = link(path.links[i - 1] if i > 0 else None)
+            after = link(path.links[i] if i < k - 1 else None)
+            at = plane.p(pin.before)
+            if pin.joint < 0:
+                name = CUT_PREFIX + name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, path.equality)
+                joints[name] = Revolute(name, (before, after), (float(at[0]), float(at[1])))
+                cuts.append(name)
+                continue
+            if pin.type not in ("hinge", "slide"):
+                return Refusal(f"a {pin.type} joint on the loop")
+            name = jname(pin.joint)
+            if name in joints:
+                continue
+            parent, child = (before, after) if pin.forward else (after, before)
+            qpos0 = float(model.qpos0[model.jnt_qposadr[pin.joint]])
+            xy = (float(at[0]), float(at[1]))
+            if pin.type == "hinge":
+                sign = 1 if float(pin.axis @ plane.n) > 0 else -1
+                joints[name] = Revolute(name, (parent, child), xy, sign * qpos0)
+            else:
+                u = plane.p(pin.axis)
+                sign = 1
+                direction = (float(u[0]), float(u[1]))
+                joints[name] = Prismatic(name, (parent, child), xy, direction, qpos0)
+            ids[name], signs[name] = pin.joint, sign
+    try:
+        graph = LinkageGraph(tuple(joints.values()), ground=flat.GROUND)
+    except SimValidateError as exc:
+        return Refusal(f"its graph is no closed linkage: {exc}")
+    return LinkageGraphOf(graph, tuple(cuts), ids, signs)
+
+
+class _Found(NamedTuple):  # what mjcf.recognition.model_stroke reads of a classified chain
+    chain: Any
+    branch: Any
+    initial_input: float
+    input_joint: int
+
+
+class LinkageChainFound(NamedTuple):
+    """One input's chain of a recognised linkage."""
+
+    name: str
+    parameters: dict[str, float]
+    chain: Any
+    metadata: ModelMetadata
+    notes: tuple[str, ...]
+    jacobian: dict[str, Any]  # the whole linkage's J at qpos0 (every input's column)
+
+
+def linkage_chains(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    paths: list[LoopPath],
+    normal: FloatArray,
+    acts: dict[int, list[int]],
+) -> list[LinkageChainFound] | Refusal:
+    """One chain per input of the linkage the loops `paths` form (module docstring),
+    adding to `spec` the sites its metadata names; or why the loops are not judged."""
+    plane = Plane(normal)
+    got = linkage_graph(model, data, paths, plane)
+    if isinstance(got, Refusal):
+        return got
+    graph, cuts, ids, signs = got
+    dof = mobility(graph)
+    inputs = tuple(sorted((n for n, j in ids.items() if j in acts), key=lambda n: ids[n]))
+    if dof < 1 or len(inputs) != dof:
+        return Refusal(
+            f"a planar linkage of {len(graph.joints)} joints (cuts included) and mobility "
+            f"{dof}, with {len(inputs)} actuated joint(s) ({', '.join(inputs) or 'none'}): "
+            f"it is judged with one actuator on each of {dof} input joint(s)"
+        )
+    try:
+        whole = PlanarLinkage(graph, inputs)
+        jac = whole.jacobian(whole.q0)
+    except SimValidateError as exc:
+        return Refusal(f"a planar linkage of mobility {dof} its inputs do not drive: {exc}")
+    outputs = [n for n in ids if n not in inputs]
+    jacobian = {
+        "inputs": list(inputs),
+        "outputs": outputs,
+        "matrix": [
+            [
+                signs[o] * float(jac[whole.names.index(o), k]) * signs[i]
+                for k, i in enumerate(inputs)
+            ]
+            for o in outputs
+        ],
+    }
+    found = []
+    for driven in inputs:
+        held = tuple(i for i in inputs if i != driven)
+        try:
+            params = flat.to_parameters(graph.held(held), inputs=(driven,), cuts=cuts)
+            chain = flat.chain(params)
+            chain.input_range(branch=1)  # traced here: a linkage that will not move says so
+        except SimValidateError as exc:
+            return Refusal(f"a planar linkage driven at {driven!r} that cannot be traced: {exc}")
+        found.append(
+            _chain_metadata(
+                spec, model, data, paths, chain, params, driven=driven, held=held,
+                got=got, acts=acts, jacobian=jacobian,
+            )
+        )  # fmt: skip
+    return found
+
+
+def _chain_metadata(
+    spec: mujoco.MjSpec,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    paths: list[LoopPath],
+    chain: Any,
+    params: dict[str, float],
+    *,
+    driven: str,
+    held: tuple[str, ...],
+    got: LinkageGraphOf,
+    acts: dict[int, list[int]],
+    jacobian: dict[str, Any],
+) -> LinkageChainFound:
+    from mjcf.recognition.recognise import _add_site, _local, loop_site_names, point_site_name
+
+    ids, signs = got.joint_ids, got.signs
+    mapped = [n for n in ids if n not in held]
+    joints = tuple(
+        JointMap(n, "input" if n == driven else "output", n, "", 0.0, signs[n]) for n in mapped
+    )
+    outputs = [chain.output_name] + [n for n in mapped if n not in (driven, chain.output_name)]
+    # named as the other chains by the body of its output, or of its input when it is one
+    # of several inputs of the linkage
+    named = chain.output_name if not held else driven
+    name = name_of(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[ids[named]]))
+    loops, sites = [], {}
+    for p in paths:
+        eq = name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, p.equality)
+        if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
+            s1, s2 = (
+                name_of(model, mujoco.mjtObj.mjOBJ_SITE, int(i))
+                for i in (model.eq_obj1id[p.equality], model.eq_obj2id[p.equality])
+            )
+        else:
+            s1, s2 = loop_site_names(eq)
+        loops.append(Loop(eq, CUT_PREFIX + eq, s1, s2))
+        sites[CUT_PREFIX + eq] = s1
+    for n in mapped:
+        j = ids[n]
+        parent = int(model.body_parentid[model.jnt_bodyid[j]])
+        site = point_site_name(name, n)
+        _add_site(
+            spec,
+            name_of(model, mujoco.mjtObj.mjOBJ_BODY, parent),
+            site,
+            _local(data, parent, data.xanchor[j]),
+        )
+        sites[n] = site
+    x0 = float(chain.linkage.q0[chain.linkage.input_index[0]])
+    input_map = next(j for j in joints if j.joint == driven)
+    act = acts[ids[driven]][0]
+    stroke, notes = input_stroke(model, _Found(chain, 1, x0, ids[driven]), input_map, act)
+    if held:
+        notes.append(
+            f"one of {len(held) + 1} inputs of a planar linkage of mobility {len(held) + 1}: "
+            f"driven with {', '.join(held)} held at qpos0"
+        )
+    md = ModelMetadata(
+        kind=PLANAR_LINKAGE,
+        parameters=params,
+        units=flat.parameter_units(params),
+        branch=1,
+        joints=joints,
+        input_joint=driven,
+        output_joints=tuple(outputs),
+        sites=sites,
+        actuator=name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act),
+        stroke=stroke,
+        initial_input=x0,
+        loops=tuple(loops),
+    )
+    return LinkageChainFound(name, params, chain, md, tuple(notes), jacobian)
+
+
+def measure_linkage(
+    model: mujoco.MjModel, data: mujoco.MjData, md: ModelMetadata, plane: Plane
+) -> CycleMeasure | str:
+    """The geometry verdict's measurement of a recognised linkage: its graph read again from
+    the model at qpos0 (the joints the metadata does not map held), as flat parameters."""
+    eq = mujoco.mjtObj.mjOBJ_EQUALITY
+    paths = [loop_path(model, data, mujoco.mj_name2id(model, eq, lp.equality)) for lp in md.loops]
+    got = linkage_graph(model, data, paths, plane)
+    if isinstance(got, Refusal):
+        return got.found
+    mapped = {j.joint for j in md.joints}
+    held = tuple(n for n in got.joint_ids if n not in mapped)
+    try:
+        graph = got.graph.held(held)
+        params = flat.to_parameters(graph, inputs=(md.input_joint,), cuts=got.cuts)
+        x0 = params[f"{flat.stem(graph.joints[graph.index(md.input_joint)], flat.INPUT)}.value"]
+    except SimValidateError as exc:
+        return str(exc)
+    return CycleMeasure(params, x0, np.zeros(2), 0.0, 1)
