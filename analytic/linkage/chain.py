@@ -110,6 +110,14 @@ class LinkageChain:
             out[f"{j.name}.x"], out[f"{j.name}.y"] = float(j.at[0]), float(j.at[1])
         return out
 
+    def describe(self) -> str:
+        """The linkage in words: its joints, loops, input and output."""
+        g = self.linkage.graph
+        return (
+            f"{len(g.joints)} joints on {len(g.links)} links in {len(g.loops)} loop(s), "
+            f"input {self.input_name}, output {self.output}"
+        )
+
     def branches(self) -> tuple[Any, ...]:
         assert self.seeds is not None
         return tuple(self.seeds)

@@ -42,6 +42,8 @@ def describe(rec: Recognition) -> str:
         params = ", ".join(
             f"{k} = {v:.6g}{_unit(c.metadata.units[k])}" for k, v in c.parameters.items()
         )
+        if hasattr(c.chain, "describe"):  # a general linkage: its parameters are its graph
+            params = c.chain.describe()
         first, second = getattr(c.chain, "first", None), getattr(c.chain, "second", None)
         shown = f"{first.kind} -> {second.kind}" if first and second else c.kind  # a series
         parts.append(f"{c.name}: {shown} on {c.ground} ({params})")
@@ -78,6 +80,7 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
                 "initial_input": c.metadata.initial_input,
                 "loop_gap": c.loop_gap,
                 "findings": list(c.findings),
+                **({"linkage_jacobian": c.linkage_jacobian} if c.linkage_jacobian else {}),
             }
             for c in rec.chains
         ],
