@@ -10,11 +10,13 @@ absolute angle, a floating link's absolute angle the sum of the hinge angles dow
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from analytic.chain import FloatArray
+from analytic.chain import FloatArray, Singularity
 from analytic.cylinder_crank import CylinderCrank
 from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
@@ -190,3 +192,81 @@ def cylinder_four_bar(chain: Series) -> Mapped:
     return _build(
         chain, joints, input_joint="s", output="out.O4", pivot="out.O4", coordinates=coords
     )
+
+
+@dataclass(frozen=True)
+class InClosedForm:
+    """A kind's linkage chain seen through its closed form's names (`Mapped`): the same
+    input, coordinates, points and branches as the closed form, every value computed by
+    the linkage (the derivative method), so that the harness can judge a model against
+    either and the two judgements be compared."""
+
+    mapped: Mapped
+    closed: Any  # the closed form, for its names only
+
+    @property
+    def kind(self) -> str:
+        return str(self.closed.kind)
+
+    @property
+    def input_name(self) -> str:
+        return str(self.closed.input_name)
+
+    @property
+    def output_name(self) -> str:
+        return str(self.closed.output_name)
+
+    @property
+    def input_unit(self) -> str:
+        return str(self.closed.input_unit)
+
+    @property
+    def output_unit(self) -> str:
+        return str(self.closed.output_unit)
+
+    @property
+    def output_pivot(self) -> str:
+        return str(self.closed.output_pivot)
+
+    def parameters(self) -> dict[str, float]:
+        return dict(self.closed.parameters())
+
+    def branches(self) -> tuple[Any, ...]:
+        return self.mapped.chain.branches()
+
+    def input_range(self, *, branch: Any = None) -> tuple[float, float]:
+        return self.mapped.chain.input_range(branch=branch)
+
+    def pose(self, x: ArrayLike, *, branch: Any) -> dict[str, FloatArray]:
+        return self.mapped.pose(self.mapped.chain.pose(x, branch=branch))
+
+    def jacobian(self, x: ArrayLike, *, branch: Any) -> dict[str, FloatArray]:
+        jac = self.mapped.chain.jacobian(x, branch=branch)
+        return self.mapped.rates(jac, self.input_name)
+
+    def points(self, x: ArrayLike, *, branch: Any) -> dict[str, FloatArray]:
+        return self.mapped.chain.points(x, branch=branch)
+
+    def singularities(self, *, branch: Any) -> tuple[Singularity, ...]:
+        coef, const = self.mapped.coordinates[self.output_name]
+        (joint,) = coef  # the primary output is one joint's coordinate, offset
+        scale = coef[joint]
+        return tuple(
+            s._replace(output=scale * s.output + const)
+            for s in self.mapped.chain.singularities(branch=branch)
+        )
+
+
+BUILDERS: dict[str, Callable[[Any], Mapped]] = {
+    "four-bar": four_bar,
+    "slider-crank": slider_crank,
+    "cylinder-crank": cylinder_crank,
+    "excavator": cylinder_four_bar,
+}
+
+
+def in_closed_form(chain: Any) -> InClosedForm:
+    """The linkage of `chain` (one of the four kinds) under its closed form's names."""
+    if chain.kind not in BUILDERS:
+        raise ParameterError(f"no linkage form of {chain.kind!r}; kinds: {', '.join(BUILDERS)}")
+    return InClosedForm(BUILDERS[chain.kind](chain), chain)

@@ -17,6 +17,7 @@ a mobility-two linkage is judged column by column of its 2-column J.
 from __future__ import annotations
 
 import functools
+import itertools
 from typing import Any, NamedTuple
 
 import mujoco
@@ -25,6 +26,7 @@ import numpy as np
 from analytic.errors import SimValidateError
 from analytic.linkage import flat
 from analytic.linkage.graph import Joint, LinkageGraph, Prismatic, Revolute
+from analytic.linkage.loops import LoopEquations
 from analytic.linkage.planar import PlanarLinkage, mobility
 from mjcf.errors import ModelGeometryError
 from mjcf.kinds import PLANAR_LINKAGE
@@ -122,6 +124,39 @@ def linkage_graph(
     return LinkageGraphOf(graph, tuple(cuts), ids, signs)
 
 
+def _inputs(
+    graph: LinkageGraph, ids: dict[str, int], acts: dict[int, list[int]], driven: set[int], dof: int
+) -> tuple[str, ...] | Refusal:
+    """One input per degree of freedom: the joints an actuator drives alone first, then
+    those a tendon actuator moves, then (an under-actuated linkage: a gripper's finger
+    whose second freedom is a spring) the hinges on the ground, then any joint: the first
+    set, in that order of preference, that drives the linkage at qpos0."""
+    own = [n for n, j in ids.items() if j in acts]
+    if dof < 1 or len(own) > dof:
+        return Refusal(
+            f"a planar linkage of {len(graph.joints)} joints (cuts included) and mobility "
+            f"{dof}, with {len(own)} actuated joint(s) ({', '.join(own) or 'none'}): more "
+            "actuators than degrees of freedom fight each other"
+        )
+    rank = {n: (0 if ids[n] in acts else 1 if ids[n] in driven else 2) for n in ids}
+    on_ground = {j.name for j in graph.joints if flat.GROUND in j.links}
+    candidates = sorted(ids, key=lambda n: (rank[n], n not in on_ground, ids[n]))
+    for chosen in itertools.combinations(candidates, dof):
+        if not set(own) <= set(chosen):
+            continue
+        try:
+            PlanarLinkage(graph, tuple(sorted(chosen, key=lambda n: ids[n]))).jacobian(
+                np.array(LoopEquations(graph).values)
+            )
+        except SimValidateError:
+            continue
+        return tuple(sorted(chosen, key=lambda n: ids[n]))
+    return Refusal(
+        f"a planar linkage of mobility {dof} that no {dof} of its joints drive at qpos0 "
+        "(a singular pose)"
+    )
+
+
 class _Found(NamedTuple):  # what mjcf.recognition.model_stroke reads of a classified chain
     chain: Any
     branch: Any
@@ -147,6 +182,7 @@ def linkage_chains(
     paths: list[LoopPath],
     normal: FloatArray,
     acts: dict[int, list[int]],
+    driven: set[int],
 ) -> list[LinkageChainFound] | Refusal:
     """One chain per input of the linkage the loops `paths` form (module docstring),
     adding to `spec` the sites its metadata names; or why the loops are not judged."""
@@ -156,18 +192,11 @@ def linkage_chains(
         return got
     graph, cuts, ids, signs = got
     dof = mobility(graph)
-    inputs = tuple(sorted((n for n, j in ids.items() if j in acts), key=lambda n: ids[n]))
-    if dof < 1 or len(inputs) != dof:
-        return Refusal(
-            f"a planar linkage of {len(graph.joints)} joints (cuts included) and mobility "
-            f"{dof}, with {len(inputs)} actuated joint(s) ({', '.join(inputs) or 'none'}): "
-            f"it is judged with one actuator on each of {dof} input joint(s)"
-        )
-    try:
-        whole = PlanarLinkage(graph, inputs)
-        jac = whole.jacobian(whole.q0)
-    except SimValidateError as exc:
-        return Refusal(f"a planar linkage of mobility {dof} its inputs do not drive: {exc}")
+    inputs = _inputs(graph, ids, acts, driven, dof)
+    if isinstance(inputs, Refusal):
+        return inputs
+    whole = PlanarLinkage(graph, inputs)
+    jac = whole.jacobian(whole.q0)
     outputs = [n for n in ids if n not in inputs]
     jacobian = {
         "inputs": list(inputs),
@@ -181,17 +210,17 @@ def linkage_chains(
         ],
     }
     found = []
-    for driven in inputs:
-        held = tuple(i for i in inputs if i != driven)
+    for drive in inputs:
+        held = tuple(i for i in inputs if i != drive)
         try:
-            params = flat.to_parameters(graph.held(held), inputs=(driven,), cuts=cuts)
+            params = flat.to_parameters(graph.held(held), inputs=(drive,), cuts=cuts)
             chain = flat.chain(params)
             chain.input_range(branch=1)  # traced here: a linkage that will not move says so
         except SimValidateError as exc:
-            return Refusal(f"a planar linkage driven at {driven!r} that cannot be traced: {exc}")
+            return Refusal(f"a planar linkage driven at {drive!r} that cannot be traced: {exc}")
         found.append(
             _chain_metadata(
-                spec, model, data, paths, chain, params, driven=driven, held=held,
+                spec, model, data, paths, chain, params, driven=drive, held=held,
                 got=got, acts=acts, jacobian=jacobian,
             )
         )  # fmt: skip
@@ -249,8 +278,13 @@ def _chain_metadata(
         sites[n] = site
     x0 = float(chain.linkage.q0[chain.linkage.input_index[0]])
     input_map = next(j for j in joints if j.joint == driven)
-    act = acts[ids[driven]][0]
+    act = acts[ids[driven]][0] if ids[driven] in acts else -1
     stroke, notes = input_stroke(model, _Found(chain, 1, x0, ids[driven]), input_map, act)
+    if act < 0:
+        notes.append(
+            f"no actuator drives the input joint {driven!r} alone: the chain is judged driven "
+            "at its input by an actuator added for the run"
+        )
     if held:
         notes.append(
             f"one of {len(held) + 1} inputs of a planar linkage of mobility {len(held) + 1}: "
@@ -265,7 +299,7 @@ def _chain_metadata(
         input_joint=driven,
         output_joints=tuple(outputs),
         sites=sites,
-        actuator=name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act),
+        actuator=name_of(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act) if act >= 0 else "",
         stroke=stroke,
         initial_input=x0,
         loops=tuple(loops),

@@ -302,6 +302,7 @@ def _linkages(
     paths: list[LoopPath],
     unrecognised: list[UnrecognisedLoop],
     acts: dict[int, list[int]],
+    driven: set[int],
 ) -> tuple[list[tuple[list[LoopPath], LinkageChainFound]], list[UnrecognisedLoop]]:
     """The planar loop groups of no known kind handed to the general linkage
     (`mjcf.recognition.linkage`): its chains, and the loops still not judged (why added)."""
@@ -315,7 +316,7 @@ def _linkages(
         normal = plane_normal_of(group)
         got = (
             normal if isinstance(normal, Refused)
-            else linkage_chains(spec, model, data, group, normal, acts)
+            else linkage_chains(spec, model, data, group, normal, acts, driven)
         )  # fmt: skip
         if isinstance(got, list):
             found += [(group, lk) for lk in got]
@@ -380,7 +381,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     welded = sorted({j for e in eqs.welds for j in path_joints(model, *equality_bodies(model, e))})
     acts = _actuators(model)
     chains, unrecognised = _classified(model, paths, _driven(model))
-    linkages, unrecognised = _linkages(spec, model, data, paths, unrecognised, acts)
+    linkages, unrecognised = _linkages(spec, model, data, paths, unrecognised, acts, _driven(model))
     unrecognised += _not_judged(model, eqs)
     free = _free_inputs(model, {j for p in paths for j in p.joints()} | set(welded), acts)
     names: list[str] = []
