@@ -1,0 +1,183 @@
+"""Planar loop sets that are none of the four kinds, judged as general linkages
+(mjcf.recognition.linkage, analytic.linkage.flat): hand-written five-bar (mobility two, two
+servos), Watt II and Stephenson III six-bars, and a geometry-only copy of Menagerie's first
+Robotiq 2F-85 layout; the flat parameter form read back; and on the four bundled kinds the
+general method judged against the closed forms."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from analytic import ParameterError
+from analytic.linkage import flat
+from analytic.linkage.graph import LinkageGraph, Revolute
+from analytic.linkage.kinds import in_closed_form
+from analytic.linkage.planar import PlanarLinkage, mobility
+from mjcf.bundled import BUNDLED
+from mjcf.kinds import PLANAR_LINKAGE
+from mjcf.model.loader import load_spec
+from mjcf.recognition.recognise import recognise
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.subject import prepare
+from sim_validate.validate import validate_file
+from sim_validate.verdicts import pipeline
+
+MODELS = Path(__file__).parent / "models"
+
+# Geometry [m] and kinematics [relative] of the hand-written linkages: the issue asks 1e-12.
+# Measured: geometry <= 6.7e-16 m, kinematics <= 1.4e-14 (the Watt six-bar).
+EXACT_TOL = 1e-12
+# The JSON's J at qpos0 against the null space of the model's own constraint rows (connects,
+# and the other inputs held), computed here. Measured: <= 7.8e-16 relative.
+JACOBIAN_TOL = 1e-12
+# Dynamics error of a bundled model judged against its closed form and against its general
+# linkage (InClosedForm): the issue asks 1e-9. Measured: <= 3.1e-12 (four-bar).
+SAME_DYNAMICS_TOL = 1e-9
+
+HAND = {  # model -> its chains' inputs
+    "five_bar_hand.xml": ["left_motor", "right_motor"],
+    "watt_six_bar_hand.xml": ["o2"],
+    "stephenson_six_bar_hand.xml": ["o2"],
+}
+
+
+def _five_bar() -> LinkageGraph:
+    b = (0.1 * np.cos(1.8), 0.1 * np.sin(1.8))
+    d = (0.3 + 0.1 * np.cos(1.2), 0.1 * np.sin(1.2))
+    return LinkageGraph(
+        (
+            Revolute("A", ("ground", "crank1"), (0.0, 0.0)),
+            Revolute("B", ("crank1", "coupler1"), b),
+            Revolute("C", ("coupler1", "coupler2"), (0.15, 0.25)),
+            Revolute("D", ("coupler2", "crank2"), d),
+            Revolute("E", ("ground", "crank2"), (0.3, 0.0)),
+        )
+    )
+
+
+def test_a_held_input_leaves_the_other_column_of_j() -> None:
+    """Holding one input of a five-bar (its links merged) gives a linkage of mobility one
+    whose J is the other input's column of the five-bar's 2-column J."""
+    graph = _five_bar()
+    assert mobility(graph) == 2
+    whole = PlanarLinkage(graph, ("A", "E"))
+    jac = whole.jacobian(whole.q0)
+    held = graph.held(("E",))
+    assert mobility(held) == 1 and "E" not in held.joint_names()
+    one = PlanarLinkage(held, ("A",))
+    column = one.jacobian(one.q0)[:, 0]
+    for k, name in enumerate(held.joint_names()):
+        assert column[k] == pytest.approx(jac[whole.names.index(name), 0], abs=1e-13)
+
+
+def test_flat_parameters_read_back_as_the_same_chain() -> None:
+    held = _five_bar().held(("E",))
+    params = flat.to_parameters(held, inputs=("A",), cuts=("C",))
+    graph, inputs, cuts = flat.from_parameters(dict(reversed(params.items())))
+    assert (inputs, cuts) == (("A",), ("C",))
+    assert sorted(graph.joints, key=lambda j: j.name) == sorted(held.joints, key=lambda j: j.name)
+    chain = flat.chain(params)
+    assert chain.output == "D"  # the first hinge on the ground that is no input or cut
+    assert set(flat.parameter_units(params).values()) == {"m", "rad"}
+    with pytest.raises(ParameterError, match=r"not of the form 'JOINT<LINK_A\|LINK_B>\.x'"):
+        flat.from_parameters({"A.x": 0.0})
+
+
+@pytest.mark.parametrize("name", list(HAND))
+def test_hand_written_linkages_are_judged(name: str) -> None:
+    reports = validate_file(MODELS / name, drawing=False)
+    assert sorted(r.to_json()["chain"]["input_joint"] for r in reports) == sorted(HAND[name])
+    for report in reports:
+        assert report.to_json()["kind"] == PLANAR_LINKAGE
+        assert report.verdicts["geometry"].error <= EXACT_TOL, report.explain()
+        assert report.verdicts["kinematics"].error <= EXACT_TOL, report.explain()
+        assert report.passed, report.explain()
+        _check_jacobian(MODELS / name, report.to_json())
+
+
+def _check_jacobian(path: Path, doc: dict) -> None:
+    """The JSON's J at qpos0 against the model's null space with the other inputs held."""
+    jac = doc["jacobian"]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rows = [data.efc_J.reshape(data.nefc, model.nv)[: data.ne]]
+    whole = doc["chain"].get("linkage_jacobian", {"inputs": jac["inputs"]})
+    for other in whole["inputs"]:
+        if other not in jac["inputs"]:
+            row = np.zeros((1, model.nv))
+            row[0, model.joint(other).dofadr[0]] = 1.0
+            rows.append(row)
+    if model.neq > len([e for e in range(model.neq) if model.eq_type[e] == 0]):
+        pytest.skip("a coupling equality: checked by the recognition of each chain")
+    _, s, vt = np.linalg.svd(np.vstack(rows))
+    null = vt[-1]
+    assert s[-2] > 1e-6 and (len(s) < model.nv or s[-1] < 1e-12)
+    din = model.joint(jac["inputs"][0]).dofadr[0]
+    for out, (value,) in zip(jac["outputs"], jac["matrix"], strict=True):
+        ratio = null[model.joint(out).dofadr[0]] / null[din]
+        assert value == pytest.approx(ratio, abs=JACOBIAN_TOL * max(1.0, abs(ratio)))
+
+
+def test_the_five_bar_json_gives_both_columns_of_j() -> None:
+    reports = validate_file(MODELS / "five_bar_hand.xml", drawing=False)
+    whole = reports[0].to_json()["chain"]["linkage_jacobian"]
+    assert whole["inputs"] == ["left_motor", "right_motor"]
+    for report in reports:
+        jac = report.to_json()["jacobian"]
+        k = whole["inputs"].index(jac["inputs"][0])
+        for out, (value,) in zip(jac["outputs"], jac["matrix"], strict=True):
+            assert value == pytest.approx(whole["matrix"][whole["outputs"].index(out)][k])
+
+
+def test_robotiq_2f85_five_bars_are_judged() -> None:
+    """Each finger is a five-bar of mobility two (driver, coupler, follower, spring link):
+    four chains, each input driven with the other held; its geometry and kinematics exact,
+    its dynamics judged (the model's joint limits, at qpos0 on the couplers, stop the
+    motion short: a failure that names coverage)."""
+    reports = validate_file(MODELS / "robotiq_2f85.xml", drawing=False)
+    assert len(reports) == 4
+    for report in reports:
+        assert report.verdicts["geometry"].error <= EXACT_TOL, report.explain()
+        assert report.verdicts["kinematics"].error <= EXACT_TOL, report.explain()
+        dyn = report.verdicts["dynamics"]
+        assert dyn.passed or dyn.cause is not None
+
+
+def test_more_actuators_than_freedoms_is_not_judged() -> None:
+    xml = (MODELS / "five_bar_hand.xml").read_text()
+    xml = xml.replace(
+        '<position name="right_servo" joint="right_motor"/>',
+        '<position name="right_servo" joint="right_motor"/>\n'
+        '    <position name="elbow_servo" joint="left_elbow"/>',
+    )
+    rec = recognise(mujoco.MjSpec.from_string(xml))
+    assert not rec.chains
+    (loop,) = rec.unrecognised
+    assert "more actuators than degrees of freedom" in loop.found
+
+
+@pytest.mark.parametrize("name", list(BUNDLED))
+def test_general_method_judges_the_bundled_kinds_as_the_closed_forms(name: str) -> None:
+    path = BUNDLED[name].path
+    spec = load_spec(path)
+    scenario = Scenario()
+    closed = prepare(spec, name=name, where=str(path), scenario=scenario, drawing=False)
+    general = prepare(
+        spec,
+        name=name,
+        where=str(path),
+        scenario=scenario,
+        drawing=False,
+        chain=in_closed_form(closed.chain),
+    )
+    a, b = pipeline.judge([closed, general], scenario, extra_scenarios=False)
+    assert {k: v.passed for k, v in a.verdicts.items()} == {
+        k: v.passed for k, v in b.verdicts.items()
+    }
+    diff = abs(a.verdicts["dynamics"].error - b.verdicts["dynamics"].error)
+    assert diff <= SAME_DYNAMICS_TOL
