@@ -236,31 +236,39 @@ KINDS: dict[str, KindRecord] = {
                 parts=(CylinderCrank.kind, FourBar.kind),
             ),
         ),
-        KindRecord(
-            name=PLANAR_LINKAGE,
-            description="any planar loop set of hinges and slides that is none of the kinds "
-            "above, as recognised in a model: one chain per input, the other inputs held",
-            parameters={},
-            make=flat.chain,
-            default_branch=1,
-            topology=LazyFunction("mjcf.recognition.linkage", "no_topology"),
-            actuator="",
-            measure=LazyFunction("mjcf.recognition.linkage", "no_topology"),
-            ranges=design_ranges.NONE,
-            signature=Signature(),
-            units_of=flat.parameter_units,
-            measure_model=LazyFunction("mjcf.recognition.linkage", "measure_linkage"),
-        ),
     )
 }
 
 
+# Kinds found in models only, never built (no topology, no designs): kept out of KINDS, which
+# `new`, `sweep` and the bundled models draw from, but known to every reader of metadata.
+RECOGNISED_ONLY: dict[str, KindRecord] = {
+    PLANAR_LINKAGE: KindRecord(
+        name=PLANAR_LINKAGE,
+        description="any planar loop set of hinges and slides that is none of the "
+        "four kinds, as recognised in a model: one chain per input, the other inputs held",
+        parameters={},
+        make=flat.chain,
+        default_branch=1,
+        topology=LazyFunction("mjcf.recognition.linkage", "no_topology"),
+        actuator="",
+        measure=LazyFunction("mjcf.recognition.linkage", "no_topology"),
+        ranges=design_ranges.NONE,
+        signature=Signature(),
+        units_of=flat.parameter_units,
+        measure_model=LazyFunction("mjcf.recognition.linkage", "measure_linkage"),
+    ),
+}
+# Every kind a model's metadata may name.
+ALL_KINDS: dict[str, KindRecord] = {**KINDS, **RECOGNISED_ONLY}
+
+
 def kind_record(kind: str) -> KindRecord:
     """The record of `kind`; ParameterError listing the known kinds for any other name."""
-    if kind not in KINDS:
+    if kind not in ALL_KINDS:
         shown = kind if len(kind) <= 40 else kind[:40] + "..."
         raise ParameterError(f"unknown chain kind {shown!r}; known kinds: {', '.join(KINDS)}")
-    return KINDS[kind]
+    return ALL_KINDS[kind]
 
 
 def parameter_units(kind: str, parameters: Mapping[str, float] | None = None) -> dict[str, str]:
@@ -311,7 +319,7 @@ def _build(kind: str, parameters: tuple[tuple[str, float], ...]) -> Chain[Any]:
     # Chains are immutable, so one instance can serve every caller asking for the same
     # parameters: the builder, the loader and the harness each ask, and a series chain
     # finds its assembly range numerically on construction (~15 ms per branch).
-    return KINDS[kind].make(dict(parameters))
+    return ALL_KINDS[kind].make(dict(parameters))
 
 
 def record_of(chain: Chain[Any]) -> KindRecord:

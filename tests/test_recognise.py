@@ -255,7 +255,7 @@ def test_cli_annotate(
     again = run_main(["annotate", str(path), "-o", str(out)], capfd)
     assert again.returncode == 2 and "--force" in again.stderr
     bad = tmp_path / "five.xml"
-    bad.write_text(FIVE_BAR)
+    bad.write_text(FIVE_BAR.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'))
     refused = run_main(["annotate", str(bad), "-o", str(tmp_path / "x.xml")], capfd)
-    assert refused.returncode == 2 and "not judged (unknown topology)" in refused.stderr
+    assert refused.returncode == 2 and "not judged (spatial)" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.xml").exists()

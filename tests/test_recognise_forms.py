@@ -55,7 +55,13 @@ def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str,
 @pytest.mark.parametrize(
     ("edit", "match", "reason"),
     [
-        (lambda t: t, "a cycle of 5 pins", "unknown topology"),
+        (  # over-actuated: no known kind, and no linkage the harness can drive
+            lambda t: t.replace(
+                '<motor joint="ja"/>', '<motor joint="ja"/><motor joint="jb"/><motor joint="jc"/>'
+            ),
+            "more actuators than degrees of freedom",
+            "unknown topology",
+        ),
         (
             lambda t: t.replace('name="jd" axis="0 1 0"', 'name="jd" axis="0.3 1 0"'),
             "not parallel",
@@ -79,6 +85,17 @@ def test_unknown_loops_are_reported_not_guessed(edit: object, match: str, reason
     assert loop.reason == reason and f"not judged ({reason})" in describe(rec)
     (status,) = rec.loops
     assert (status.equality, status.judged, status.reason) == ("close", False, reason)
+
+
+def test_a_five_bar_is_judged_as_a_linkage_of_mobility_two() -> None:
+    """A five-bar (no known kind) is handed to the general linkage: one chain per degree
+    of freedom, the motor's joint and (no second actuator) the other ground hinge."""
+    rec = recognise(mujoco.MjSpec.from_string(FIVE_BAR))
+    assert [(c.kind, c.metadata.input_joint) for c in rec.chains] == [
+        ("planar-linkage", "ja"),
+        ("planar-linkage", "jc"),
+    ]
+    assert rec.unrecognised == () and rec.mobility == rec.expected_mobility == 2
 
 
 def test_four_bar_without_an_actuated_crank_is_not_guessed(bundled_texts: dict[str, str]) -> None:

@@ -28,7 +28,7 @@ from mjcf.io.bounded_read import (
     check_regular,
     read_bytes,
 )
-from mjcf.kinds import KINDS, make_chain, parameter_units
+from mjcf.kinds import ALL_KINDS, KINDS, make_chain, parameter_units
 from mjcf.metadata import ModelMetadata
 from mjcf.model.custom_fields import PREFIX, read_metadata
 
@@ -196,7 +196,7 @@ def validate(
 
 
 def _check_chain(md: ModelMetadata, where: str) -> Chain[Any]:
-    if md.kind not in KINDS:
+    if md.kind not in ALL_KINDS:
         raise MetadataError(
             f"metadata field {PREFIX}kind is {md.kind!r}{where}, not a known chain kind; "
             f"known kinds: {names_list(KINDS)}"

@@ -36,6 +36,12 @@ from mjcf.model.kind_measures import CycleMeasure, Plane
 from mjcf.recognition.model_stroke import input_stroke
 from mjcf.recognition.tree import LoopPath, loop_path, name_of
 
+# A connect whose two points are farther apart at qpos0 than this share of the linkage's size
+# leaves its loop open (the same bound as the known kinds' branch match and the harness's
+# assembly check, mjcf.recognition.classify.POINT_TOL, sim_validate.harness.subject): the
+# graph, closed at the cut's first side, would not be the model.
+GAP_TOL = 1e-4
+
 CUT_PREFIX = "cut:"  # the linkage joint standing for a connect: "cut:" + its equality's name
 
 
@@ -121,6 +127,15 @@ def linkage_graph(
         graph = LinkageGraph(tuple(joints.values()), ground=flat.GROUND)
     except SimValidateError as exc:
         return Refusal(f"its graph is no closed linkage: {exc}")
+    size = max(
+        float(np.hypot(*np.subtract(a.at, b.at))) for a in graph.joints for b in graph.joints
+    )
+    gap = max(p.gap for p in paths)
+    if gap > GAP_TOL * size:  # the graph closes every loop at the cut's first side
+        return Refusal(
+            f"its loop is open by {gap:.3g} m at qpos0 ({gap / size:.3g} of its size): place "
+            "the bodies so that each connect's two points coincide"
+        )
     return LinkageGraphOf(graph, tuple(cuts), ids, signs)
 
 
@@ -130,7 +145,8 @@ def _inputs(
     """One input per degree of freedom: the joints an actuator drives alone first, then
     those a tendon actuator moves, then (an under-actuated linkage: a gripper's finger
     whose second freedom is a spring) the hinges on the ground, then any joint: the first
-    set, in that order of preference, that drives the linkage at qpos0."""
+    set, in that order of preference, that drives the linkage at qpos0. A linkage no
+    actuator moves at all is refused: its input would be a guess."""
     own = [n for n, j in ids.items() if j in acts]
     if dof < 1 or len(own) > dof:
         return Refusal(
@@ -139,6 +155,11 @@ def _inputs(
             "actuators than degrees of freedom fight each other"
         )
     rank = {n: (0 if ids[n] in acts else 1 if ids[n] in driven else 2) for n in ids}
+    if min(rank.values()) == 2:
+        return Refusal(
+            "no actuator moves any of its joints: which joint is its input is not guessed; "
+            "put an actuator on one"
+        )
     on_ground = {j.name for j in graph.joints if flat.GROUND in j.links}
     candidates = sorted(ids, key=lambda n: (rank[n], n not in on_ground, ids[n]))
     for chosen in itertools.combinations(candidates, dof):
