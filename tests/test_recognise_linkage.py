@@ -181,3 +181,26 @@ def test_general_method_judges_the_bundled_kinds_as_the_closed_forms(name: str) 
     }
     diff = abs(a.verdicts["dynamics"].error - b.verdicts["dynamics"].error)
     assert diff <= SAME_DYNAMICS_TOL
+
+
+def test_an_annotated_linkage_is_held_to_its_declared_graph(tmp_path: Path) -> None:
+    """The linkage's flat parameters survive annotate (custom fields) and are read back as
+    the same chain; a joint centre that drifts 1 mm in the metadata fails the geometry
+    verdict, and the kinematics and dynamics verdicts name geometry as their cause."""
+    from mjcf.recognition.annotate import annotate
+
+    out = tmp_path / "watt.xml"
+    annotate(MODELS / "watt_six_bar_hand.xml", out)
+    (report,) = validate_file(out, drawing=False)
+    assert report.passed, report.explain()
+    text = out.read_text()
+    key = 'parameter:a&lt;crank|coupler&gt;.x" size="1" data="'
+    assert text.count(key) == 1
+    start = text.index(key) + len(key)
+    value = float(text[start : text.index('"', start)])
+    drifted = tmp_path / "drifted.xml"
+    drifted.write_text(text[:start] + repr(value + 1e-3) + text[text.index('"', start) :])
+    (bad,) = validate_file(drifted, drawing=False)
+    assert not bad.verdicts["geometry"].passed
+    assert bad.verdicts["geometry"].error == pytest.approx(1e-3, rel=1e-6)
+    assert bad.verdicts["kinematics"].cause == "geometry"
