@@ -204,3 +204,57 @@ def test_an_annotated_linkage_is_held_to_its_declared_graph(tmp_path: Path) -> N
     assert not bad.verdicts["geometry"].passed
     assert bad.verdicts["geometry"].error == pytest.approx(1e-3, rel=1e-6)
     assert bad.verdicts["kinematics"].cause == "geometry"
+
+
+# A four-bar whose rocker drives a slider through a rod (no known kind: two loops sharing
+# the rocker's pivot, one with a slide); hinge axes (0, -1, 0), the tree cut at both pins.
+FOUR_BAR_SLIDER = """<mujoco model="four-bar-slider">
+  <compiler angle="degree"/>
+  <option timestep="0.001" integrator="Euler"/>
+  <default>
+    <equality solref="0.002 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <joint type="hinge" axis="0 -1 0" damping="0.01" armature="0.001"/>
+    <geom type="capsule" size="0.008" density="2700"/>
+  </default>
+  <worldbody>
+    <body name="crank">
+      <joint name="o2"/>
+      <geom fromto="0 0 0  0.06 0 0.1039"/>
+      <body name="coupler" pos="0.06 0 0.1039">
+        <joint name="a"/>
+        <geom fromto="0 0 0  0.39 0 0.1461"/>
+      </body>
+    </body>
+    <body name="rocker" pos="0.4 0 0">
+      <joint name="o4"/>
+      <geom fromto="0 0 0  0.05 0 0.25"/>
+      <body name="rod" pos="0.15 0 0.1">
+        <joint name="c"/>
+        <geom fromto="0 0 0  0.3 0 -0.05"/>
+      </body>
+    </body>
+    <body name="slider" pos="0.85 0 0.05">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <geom type="box" size="0.02 0.02 0.02"/>
+    </body>
+  </worldbody>
+  <equality>
+    <connect name="pin_b" body1="coupler" body2="rocker" anchor="0.39 0 0.1461"/>
+    <connect name="pin_d" body1="rod" body2="slider" anchor="0.3 0 -0.05"/>
+  </equality>
+  <actuator>
+    <position name="crank_servo" joint="o2" kp="200" kv="4" ctrlrange="-0.4 0.4"/>
+  </actuator>
+</mujoco>"""
+
+
+def test_a_linkage_with_a_slide_is_judged(tmp_path: Path) -> None:
+    path = tmp_path / "four_bar_slider.xml"
+    path.write_text(FOUR_BAR_SLIDER)
+    (report,) = validate_file(path, drawing=False)
+    doc = report.to_json()
+    assert doc["chain"]["input_joint"] == "o2" and "x" in doc["chain"]["output_joints"]
+    assert doc["chain"]["units"]["x<ground|slider>.value"] == "m"
+    assert report.verdicts["geometry"].error <= EXACT_TOL, report.explain()
+    assert report.verdicts["kinematics"].error <= EXACT_TOL, report.explain()
+    _check_jacobian(path, doc)
