@@ -95,7 +95,8 @@ def _nothing_judged(where: str, rec: Recognition, text: str) -> str:
     return (
         f"{where!r} has no chain the suite can recognise (no loop it can judge) and carries "
         f"no sim_validate metadata: {flat}; the chains judged are planar four-bars, "
-        "slider-cranks, cylinder cranks and their series"
+        "slider-cranks, cylinder cranks, their series, and any other planar linkage of "
+        "hinges and slides that an actuator moves, closed at qpos0"
     )
 
 
