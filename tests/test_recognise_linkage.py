@@ -258,3 +258,27 @@ def test_a_linkage_with_a_slide_is_judged(tmp_path: Path) -> None:
     assert report.verdicts["geometry"].error <= EXACT_TOL, report.explain()
     assert report.verdicts["kinematics"].error <= EXACT_TOL, report.explain()
     _check_jacobian(path, doc)
+
+
+def test_joints_an_input_does_not_move_are_not_compared() -> None:
+    """The Watt six-bar's second four-bar made a five-bar with its own servo (mobility two):
+    driven at O6 with the crank held, the first loop is locked; its joints are dropped from
+    that chain's outputs (a joint that does not move judges nothing), and said so."""
+    xml = (MODELS / "watt_six_bar_hand.xml").read_text()
+    xml = xml.replace(
+        '<geom name="link5_bar" fromto="0 0 0  0.2449 0 0.1414"/>',
+        '<geom name="link5_bar" fromto="0 0 0  0.2449 0 0.1414"/>'
+        '<body name="link5b" pos="0.11 0 0.1"><joint name="e"/>'
+        '<geom type="sphere" size="0.01"/></body>',
+    ).replace('body2="link5"', 'body2="link5b"')
+    xml = xml.replace(
+        "  </actuator>",
+        '    <position name="output_servo" joint="o6" kp="200" kv="4" ctrlrange="-0.3 0.3"/>\n'
+        "  </actuator>",
+    )
+    rec = recognise(mujoco.MjSpec.from_string(xml))
+    chains = {c.metadata.input_joint: c for c in rec.chains}
+    assert set(chains) == {"o2", "o6"}
+    assert set(chains["o2"].metadata.output_joints) == {"o4", "a", "c", "e"}
+    assert set(chains["o6"].metadata.output_joints) == {"c", "e"}
+    assert any("a, o4 do not move with the input 'o6'" in f for f in chains["o6"].findings)

@@ -212,6 +212,8 @@ class LinkageChain:
         lk = self.linkage
         lo, hi = tab.x[0], tab.x[-1]
         flat = x.reshape(-1)
+        if flat.size == 0:
+            return np.empty((0, len(lk.names)))
         turns = np.zeros(flat.shape)
         if tab.full_turn:  # on the table's turn, then carried on by whole turns
             turns = np.floor((flat - lo) / TWO_PI)

@@ -20,6 +20,8 @@ import math
 import re
 from collections.abc import Mapping
 
+import numpy as np
+
 from analytic.errors import ParameterError
 from analytic.linkage.chain import LinkageChain
 from analytic.linkage.graph import Joint, LinkageGraph, Prismatic, Revolute
@@ -105,10 +107,23 @@ def from_parameters(
     return LinkageGraph(tuple(joints), ground=GROUND), tuple(inputs), tuple(cuts)
 
 
-def primary_output(graph: LinkageGraph, inputs: tuple[str, ...], cuts: tuple[str, ...]) -> str:
+# A joint whose rate at the known pose is below this share of the fastest joint's does not
+# move with the inputs there (a part of the linkage the held inputs lock): not an output.
+STILL = 1e-9
+
+
+def primary_output(linkage: PlanarLinkage, cuts: tuple[str, ...]) -> str:
     """The joint reported as the chain's output: of the joints that are neither inputs nor
-    cuts, the first (by name) hinge on the ground, else the first hinge, else the first."""
-    free = [j for j in sorted(graph.joints, key=lambda j: j.name) if j.name not in (*inputs, *cuts)]
+    cuts and move with the inputs at the known pose, the first (by name) hinge on the
+    ground, else the first hinge, else the first."""
+    graph, inputs = linkage.graph, linkage.inputs
+    rate = np.max(np.abs(linkage.jacobian(linkage.q0)), axis=1)
+    moving = {n for n, r in zip(linkage.names, rate, strict=True) if r > STILL * rate.max()}
+    free = [
+        j
+        for j in sorted(graph.joints, key=lambda j: j.name)
+        if j.name not in (*inputs, *cuts) and j.name in moving
+    ]
     if not free:
         raise ParameterError("the linkage has no joint besides its inputs and cuts to compare")
     hinges = [j for j in free if isinstance(j, Revolute)]
@@ -119,5 +134,6 @@ def primary_output(graph: LinkageGraph, inputs: tuple[str, ...], cuts: tuple[str
 def chain(parameters: Mapping[str, float]) -> LinkageChain:
     """The mobility-one chain the flat parameters describe (module docstring)."""
     graph, inputs, cuts = from_parameters(parameters)
-    output = primary_output(graph, inputs, cuts)
-    return LinkageChain(PlanarLinkage(graph, inputs), output, output)
+    linkage = PlanarLinkage(graph, inputs)
+    output = primary_output(linkage, cuts)
+    return LinkageChain(linkage, output, output)

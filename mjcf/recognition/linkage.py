@@ -87,7 +87,8 @@ def linkage_graph(
     def link(bodies: frozenset[int] | None) -> str:
         if bodies is None or bodies & ground:
             return flat.GROUND
-        return _safe(bname(min(bodies)))  # the top body: ids follow the tree
+        name = _safe(bname(min(bodies)))  # the top body: ids follow the tree
+        return name if name != flat.GROUND else f"{name}_link"
 
     joints: dict[str, Joint] = {}
     ids: dict[str, int] = {}
@@ -306,6 +307,13 @@ def _chain_metadata(
             f"no actuator drives the input joint {driven!r} alone: the chain is judged driven "
             "at its input by an actuator added for the run"
         )
+    still = _still(chain, stroke, outputs)
+    if still:
+        outputs = [n for n in outputs if n not in still]
+        notes.append(
+            f"joint(s) {', '.join(still)} do not move with the input {driven!r} over its "
+            "stroke (the others held): not compared"
+        )
     if held:
         notes.append(
             f"one of {len(held) + 1} inputs of a planar linkage of mobility {len(held) + 1}: "
@@ -326,6 +334,21 @@ def _chain_metadata(
         loops=tuple(loops),
     )
     return LinkageChainFound(name, params, chain, md, tuple(notes), jacobian)
+
+
+# An output whose rate stays below this share of the fastest output's over the stroke does
+# not move with the input (sim_validate.harness.subject.STILL_RATIO, the pre-check that
+# would otherwise refuse the whole chain for it).
+STILL_RATIO = 1e-9
+STILL_SAMPLES = 17
+
+
+def _still(chain: Any, stroke: tuple[float, float], outputs: list[str]) -> list[str]:
+    """The outputs (not the primary one) that do not move with the input over `stroke`."""
+    jac = chain.jacobian(np.linspace(*stroke, STILL_SAMPLES)[1:-1], branch=1)
+    peak = {n: float(np.max(np.abs(jac[n]))) for n in outputs}
+    top = max(peak.values(), default=0.0)
+    return [n for n in outputs[1:] if not peak[n] > STILL_RATIO * top]
 
 
 def measure_linkage(
