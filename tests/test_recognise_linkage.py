@@ -137,15 +137,16 @@ def test_the_five_bar_json_gives_both_columns_of_j() -> None:
 def test_robotiq_2f85_five_bars_are_judged() -> None:
     """Each finger is a five-bar of mobility two (driver, coupler, follower, spring link):
     four chains, each input driven with the other held; its geometry and kinematics exact,
-    its dynamics judged (the model's joint limits, at qpos0 on the couplers, stop the
-    motion short: a failure that names coverage)."""
+    its dynamics judged with a named cause (as written, its joint limits at qpos0 stop the
+    motion short, `coverage`; with limits off its soft connects leave a ~1e-3 floor,
+    `compliance`)."""
     reports = validate_file(MODELS / "robotiq_2f85.xml", drawing=False)
     assert len(reports) == 4
     for report in reports:
         assert report.verdicts["geometry"].error <= EXACT_TOL, report.explain()
         assert report.verdicts["kinematics"].error <= EXACT_TOL, report.explain()
         dyn = report.verdicts["dynamics"]
-        assert dyn.passed or dyn.cause is not None
+        assert dyn.passed or dyn.cause in ("coverage", "compliance"), report.explain()
 
 
 def test_more_actuators_than_freedoms_is_not_judged() -> None:

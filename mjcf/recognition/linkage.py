@@ -263,6 +263,8 @@ def _chain_metadata(
     acts: dict[int, list[int]],
     jacobian: dict[str, Any],
 ) -> LinkageChainFound:
+    # recognise imports this module (its hook); its site helpers are imported at call time
+    # so that the chains found here name and place their sites exactly as its own do
     from mjcf.recognition.recognise import _add_site, _local, loop_site_names, point_site_name
 
     ids, signs = got.joint_ids, got.signs
