@@ -2,6 +2,8 @@
 by Newton and continuation, velocities by the derivative method, singularities along a path.
 
 - `chain`: A planar linkage of mobility one seen as a chain (`analytic.chain.Chain`).
+- `flat`: A planar linkage written as named numbers, and read back: how the suite's metadata
+  (a flat dict of parameters [m, rad]) carries any linkage, topology included.
 - `graph`: A planar linkage as a graph: links (ground included) joined by revolute and prismatic
   joints.
 - `kinds`: The project's four chain kinds rebuilt as planar-linkage graphs, for cross-checks.
@@ -13,6 +15,7 @@ by Newton and continuation, velocities by the derivative method, singularities a
 
 __all__ = [
     "chain",
+    "flat",
     "graph",
     "kinds",
     "loops",

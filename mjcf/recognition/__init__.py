@@ -5,6 +5,8 @@ loops, their kinds and parameters, and what was found in words.
   metadata, and written into an annotated copy of the model.
 - `classify`: Which analytic chain a loop (or two loops sharing a link) is, by topology alone,
   and its parameters measured in the chain's plane.
+- `linkage`: A planar loop set that is none of the known kinds, handed to the general linkage
+  (`analytic.linkage`): its graph read from the model, its mobility, and one chain per input.
 - `loop_geometry`: A classified loop (or series of two) measured in its plane: the chain's
   parameters, its input at qpos0 and its branch, and each joint's coordinate, role and sign.
 - `model_stroke`: The stroke of a recognised chain's input: what the model itself says it may
@@ -17,6 +19,7 @@ loops, their kinds and parameters, and what was found in words.
 __all__ = [
     "annotate",
     "classify",
+    "linkage",
     "loop_geometry",
     "model_stroke",
     "recognise",

@@ -11,10 +11,11 @@ the copy of the spec with the sites the metadata names (a body-form connect gets
 on each of its bodies at the connect point; each joint-anchor point a site on the joint's
 parent body), so the rest of the suite treats every loop as a site-form one.
 
-A loop that is none of the known chains is reported in `unrecognised` with what was
-found; joints in no loop and not welded away are the model's free inputs. The mobility
-(nv - rank of the equality Jacobian at qpos0) is checked against the sum of the chains'
-and free inputs' degrees of freedom.
+A planar loop set that is none of the known chains is handed to the general linkage
+(`mjcf.recognition.linkage`: one chain per degree of freedom); one that is not even that is
+reported in `unrecognised` with what was found; joints in no loop and not welded away are
+the model's free inputs. The mobility (nv - rank of the equality Jacobian at qpos0) is
+checked against the sum of the chains' and free inputs' degrees of freedom.
 """
 
 from __future__ import annotations
