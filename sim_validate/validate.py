@@ -190,8 +190,8 @@ def _check_api_arguments(scenario: object, chain: object) -> None:
             f"{type(scenario).__name__} {str(scenario)[:40]!r}"
         )
     if chain is not None and not (
-        callable(getattr(chain, "J", None)) and hasattr(chain, "input_range")
-    ):
+        callable(getattr(chain, "jacobian", None)) and callable(getattr(chain, "input_range", None))
+    ):  # the methods of analytic.chain.Chain that every kind has (only CylinderCrank has J)
         raise UsageError(
             f"chain must be an analytic chain (e.g. analytic.FourBar(...)), got "
             f"{type(chain).__name__} {str(chain)[:40]!r}; leave it out to use the chain the "

@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from analytic.cylinder_crank import CylinderCrank
+from analytic.four_bar import FourBar
 from mjcf.build.builder import new_model
 from mjcf.bundled import BUNDLED, bundled_path
 from sim_validate.cli import main as cli
+from sim_validate.errors import UsageError
 from sim_validate.harness import subject
 from sim_validate.validate import validate_model
 
@@ -141,6 +143,16 @@ def test_jacobian_with_a_slip_fails_kinematics_and_dynamics_not_geometry() -> No
     report = validate_model(bundled_path("cylinder-crank"), chain=slipped)
     assert _failed(report) >= {"kinematics", "dynamics"}
     assert report.verdicts["geometry"].passed
+
+
+def test_every_kind_of_analytic_chain_is_taken_as_the_chain_argument() -> None:
+    # The API once asked for a `J` method, which only the cylinder crank has: a FourBar passed
+    # as `chain=` was refused as "not an analytic chain".
+    b = BUNDLED["four-bar"]
+    report = validate_model(bundled_path("four-bar"), chain=FourBar(**b.parameters))
+    assert report.passed, report.explain()
+    with pytest.raises(UsageError, match="chain must be an analytic chain"):
+        validate_model(bundled_path("four-bar"), chain="four-bar")  # type: ignore[arg-type]
 
 
 def test_check_exits_1_on_a_jacobian_slip(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
