@@ -113,6 +113,41 @@ def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> No
     )
 
 
+# [rad]: a measured joint offset against the angle computed here from the anchors. Measured:
+# 0 (both exact to round-off, ~1e-16); the analytic pose at the dead centre was 1.5e-8 off.
+OFFSET_TOL = 1e-12
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_cassie_foot_offsets_are_measured_at_its_dead_centre(side: str) -> None:
+    """Cassie's zero pose lays each foot's plantar rod straight along its crank (coupler and
+    rocker collinear: the input's dead centre, where the analytic pose is a square root of
+    round-off, 1.5e-8 rad off). The joint maps come from the measured link angles instead:
+    the plantar rod's offset is pi, as its anchors show."""
+    path = MODELS / "agility_cassie.xml"
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    jid = {
+        n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in model_joint_names(model)
+    }
+    crank, rod = (data.xanchor[jid[f"{side}-{n}"]] for n in ("foot-crank", "plantar-rod"))
+    eq = 0 if side == "left" else 2
+    body = int(model.eq_obj1id[eq])
+    connect = data.xpos[body] + data.xmat[body].reshape(3, 3) @ model.eq_data[eq][:3]
+    axis = data.xaxis[jid[f"{side}-foot"]]
+    rocker, coupler = rod - crank, rod - connect  # O4 -> B, A -> B
+    measured = float(np.arctan2(np.cross(rocker, coupler) @ axis, rocker @ coupler))
+    rec = recognise(mujoco.MjSpec.from_file(str(path)), path=str(path))
+    joint = rec.chain(f"{side}-foot-crank").metadata.joint(f"{side}-plantar-rod")
+    assert abs(abs(measured) - np.pi) <= OFFSET_TOL  # collinear, as written
+    assert abs(abs(joint.offset) - abs(measured)) <= OFFSET_TOL
+
+
+def model_joint_names(model: mujoco.MjModel) -> list[str]:
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or "" for j in range(model.njnt)]
+
+
 def test_cassie_feet_are_judged_from_a_regular_pose() -> None:
     """Cassie's zero pose folds each foot linkage onto its limit angle (mobility 2 there):
     each foot four-bar is judged from the analytic pose 10 % into its stroke instead, the
@@ -124,6 +159,9 @@ def test_cassie_feet_are_judged_from_a_regular_pose() -> None:
         "agility-cassie-right-foot-crank",
     ]
     assert "judged from the analytic pose at input" in reports[0].found
+    for report in reports:
+        assert report.verdicts["geometry"].passed, report.explain()
+        assert report.verdicts["kinematics"].passed, report.explain()
     assert sum(lp["status"] == "judged" for lp in reports[0].loops) == 2
     assert [lp["reason"] for lp in reports[0].loops if lp["status"] != "judged"] == [
         "spatial",

@@ -60,10 +60,20 @@ class CycleMeasure(NamedTuple):
     origin: FloatArray  # the chain frame's origin in plane coordinates, shape (2,) [m]
     angle: float  # the chain frame's x axis from the plane's e1 [rad]
     slide_sign: int  # +1 when the input slide's positive qpos runs along the input
+    # The link angles as the model has them at qpos0, in the chain frame [rad], by the
+    # chain's coordinate names (None: take the analytic pose at the initial input). Near a
+    # dead centre the analytic pose is ill-conditioned in the input (a square root: an
+    # input exact to 1e-16 puts the coupler off by 1e-8 rad); measured, it is exact.
+    pose: dict[str, float] | None = None
 
 
 def _angle(v: FloatArray) -> float:
     return math.atan2(float(v[1]), float(v[0]))
+
+
+def _towards(a: FloatArray, b: FloatArray, frame: float) -> float:
+    """The angle of a -> b from the chain frame's x axis (at `frame` from e1) [rad]."""
+    return wrap(_angle(b - a) - frame)
 
 
 def _dist(a: FloatArray, b: FloatArray) -> float:
@@ -99,7 +109,15 @@ def _cylinder_crank(cycle: Cycle, plane: Plane) -> tuple[CycleMeasure, FloatArra
     params, s, u = cylinder_crank_parameters(r, pp, q_crank, q_piston, _unit(plane, s_pin.axis))
     along = 1 if float(plane.world(u) @ s_pin.axis) > 0 else -1
     sign = -along if s_pin.forward else along  # forward: the child is the barrel, after it
-    return CycleMeasure(params, s, r, _angle(pp - r), sign), q_crank
+    frame = _angle(pp - r)
+    theta4 = wrap(_angle(u) - math.pi / 2 - frame)  # the offset arm m: u turned by -90 deg
+    pose = {
+        "s": s,
+        "theta2": _towards(r, q_crank, frame),
+        "theta4": theta4,
+        "psi": theta4 + math.pi / 2,
+    }
+    return CycleMeasure(params, s, r, frame, sign, pose), q_crank
 
 
 def measure_cylinder_crank(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasure:
@@ -118,13 +136,24 @@ def _four_bar_lengths(cycle: Cycle, plane: Plane, prefix: str = "") -> dict[str,
     }
 
 
+def _four_bar_pose(cycle: Cycle, plane: Plane, ground: float) -> dict[str, float]:
+    """theta2 (O2 -> A on the crank), theta3 (A -> B on the coupler), theta4 (O4 -> B on
+    the rocker), from the ground line at `ground` [rad]."""
+    o2, a, b, o4 = cycle.pins
+    return {
+        "theta2": _towards(plane.p(o2.after), plane.p(a.before), ground),
+        "theta3": _towards(plane.p(a.after), plane.p(b.before), ground),
+        "theta4": _towards(plane.p(o4.before), plane.p(b.after), ground),
+    }
+
+
 def measure_four_bar(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasure:
     """theta2 from the ground line O2 -> O4, on the crank."""
     (cycle,) = cycles
-    o2_ground, o2_crank = plane.p(cycle.pins[0].before), plane.p(cycle.pins[0].after)
+    o2_ground = plane.p(cycle.pins[0].before)
     ground = _angle(plane.p(cycle.pins[3].after) - o2_ground)
-    x0 = wrap(_angle(plane.p(cycle.pins[1].before) - o2_crank) - ground)
-    return CycleMeasure(_four_bar_lengths(cycle, plane), x0, o2_ground, ground, 1)
+    pose = _four_bar_pose(cycle, plane, ground)
+    return CycleMeasure(_four_bar_lengths(cycle, plane), pose["theta2"], o2_ground, ground, 1, pose)
 
 
 def measure_slider_crank(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasure:
@@ -142,7 +171,13 @@ def measure_slider_crank(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasur
         "l3": _dist(plane.p(b_pin.before), plane.p(a_pin.after)),
         "e": float(u[0] * d[1] - u[1] * d[0]),
     }
-    return CycleMeasure(params, float(d @ u), plane.p(o_pin.before), _angle(u), 1)
+    frame = _angle(u)
+    pose = {
+        "x": float(d @ u),
+        "theta2": _towards(o, plane.p(a_pin.before), frame),
+        "theta3": _towards(plane.p(a_pin.after), plane.p(b_pin.before), frame),
+    }
+    return CycleMeasure(params, pose["x"], plane.p(o_pin.before), frame, 1, pose)
 
 
 def measure_series(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasure | str:
@@ -160,5 +195,7 @@ def measure_series(cycles: tuple[Cycle, ...], plane: Plane) -> CycleMeasure | st
             f"to the cylinder pin); the series chain takes the guide link straight"
         )
     params = {**first.parameters, **_four_bar_lengths(fb, plane, OUT)}
-    params["alpha"] = wrap(_angle(plane.p(fb.pins[3].after) - r) - first.angle)
-    return first._replace(parameters=params)
+    arm = _angle(plane.p(fb.pins[3].after) - r)  # the four-bar's ground line R -> O4
+    params["alpha"] = wrap(arm - first.angle)
+    second = {OUT + k: v for k, v in _four_bar_pose(fb, plane, arm).items()}
+    return first._replace(parameters=params, pose={**(first.pose or {}), **second})

@@ -13,7 +13,7 @@ the one the harness's geometry verdict calls, so both agree on every model.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -56,6 +56,9 @@ class Classified:
     ground: int
     output_joint: int
     normal: FloatArray
+    # Every coordinate at qpos0 [m, rad]: the measured link angles where the kind's
+    # measurer gives them (exact at a dead centre too), else the analytic pose at x0.
+    pose: dict[str, float] = field(default_factory=dict)
 
 
 def _roles(
@@ -122,9 +125,11 @@ def _finish(
     output = next(
         (j for j, r in sorted(roles.items()) if r.coordinate == chain.output_name), input_joint
     )
+    pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
+    pose.update(found.pose or {})
     return Classified(
         kind, chain, params, branch, err, x0, input_joint, tuple(roles[j] for j in sorted(roles)),
-        points, cuts, ground_body, output, plane.n,
+        points, cuts, ground_body, output, plane.n, pose,
     )  # fmt: skip
 
 

@@ -405,10 +405,9 @@ def _mobility_findings(
 
 
 def _joint_maps(model: mujoco.MjModel, found: Classified) -> list[JointMap]:
-    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose."""
-    pose = {
-        k: float(v) for k, v in found.chain.pose(found.initial_input, branch=found.branch).items()
-    }
+    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose, as
+    measured (`Classified.pose`)."""
+    pose = found.pose
     joints = []
     for r in found.joints:
         qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
