@@ -162,8 +162,31 @@ def test_cassie_feet_are_judged_from_a_regular_pose() -> None:
     for report in reports:
         assert report.verdicts["geometry"].passed, report.explain()
         assert report.verdicts["kinematics"].passed, report.explain()
+        # The feet's ranges hold the mirror assembly, not qpos0 (0 outside [-140, -30] deg):
+        # lifted for the run, said so; the dynamics is then judged and fails as the model
+        # is written, on its soft closures (solref 0.005 1: 0.036 of the rate, order 0.01).
+        assert "does not hold its qpos0 0" in report.found
+        assert report.verdicts["dynamics"].cause == "compliance", report.explain()
     assert sum(lp["status"] == "judged" for lp in reports[0].loops) == 2
     assert [lp["reason"] for lp in reports[0].loops if lp["status"] != "judged"] == [
         "spatial",
         "spatial",
     ]
+
+
+# <equality> defaults stiffened as the compliance finding advises (direct solref -k -b,
+# k dt^2 = 1.5, b dt = 0.5 at Cassie's dt = 0.5 ms): measured, dynamics error 2.3e-6.
+STIFF_EQUALITY = '<equality solref="-6e6 -1000" solimp="0.9999 0.9999 0.001 0.5 2"/>'
+
+
+def test_cassie_feet_with_stiff_closures_pass_dynamics(tmp_path: Path) -> None:
+    """The compliance verdict measures the model, not the harness: the same feet with
+    their connects stiffened pass dynamics."""
+    text = (MODELS / "agility_cassie.xml").read_text()
+    assert text.count('<equality solref="0.005 1"/>') == 1
+    path = tmp_path / "cassie_stiff.xml"
+    path.write_text(text.replace('<equality solref="0.005 1"/>', STIFF_EQUALITY))
+    reports = validate_file(path, drawing=False)
+    assert len(reports) == 2
+    for report in reports:
+        assert report.passed, report.explain()

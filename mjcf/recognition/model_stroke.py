@@ -72,20 +72,25 @@ def _fmt(a: float, b: float) -> str:
 
 
 def _from_range(
-    chain: Any, x0: float, limits: tuple[float, float], source: str, piece: tuple[float, float]
+    chain: Any,
+    x0: float,
+    qpos: tuple[float, float],
+    input_map: JointMap,
+    source: str,
+    piece: tuple[float, float],
 ) -> tuple[tuple[float, float] | None, list[str]]:
-    """A range in analytic units, ordered, as a stroke inside `piece`, with notes; None
-    when it does not reach into the piece."""
-    a, b = sorted(limits)
+    """A range of qpos (analytic = input_map.analytic(qpos)), ordered in analytic units, as
+    a stroke inside `piece`, with notes; None when it does not reach into the piece."""
+    a, b = sorted(input_map.analytic(q) for q in qpos)
     if chain.input_unit == "rad":  # whole turns: the window nearest the initial pose
         turns = round((x0 - (a + b) / 2) / (2 * math.pi))
         a, b = a + 2 * math.pi * turns, b + 2 * math.pi * turns
     c, d = max(a, piece[0]), min(b, piece[1])
     if not c < d:
         return None, [
-            f"{source} {_fmt(a, b)} lies outside the piece {_fmt(*piece)} of the initial "
-            f"pose's assembly mode (between singular inputs), which holds the initial input "
-            f"{x0:.6g}"
+            f"{source} {_fmt(*qpos)} (qpos; {_fmt(a, b)} as the chain's "
+            f"{chain.input_name}) lies outside the piece {_fmt(*piece)} of the initial pose's "
+            f"assembly mode (between singular inputs), which holds the initial input {x0:.6g}"
         ]
     notes = []
     if (c, d) != (a, b):
@@ -112,10 +117,11 @@ def model_range_fits(model: mujoco.MjModel, found: Any, input_map: JointMap, act
     got = _qpos_range(model, act, found.input_joint)
     if got is None:
         return True
-    (q_lo, q_hi), source = got
+    qpos, source = got
     piece = _piece(found.chain, found.branch, found.initial_input)
-    limits = (input_map.analytic(q_lo), input_map.analytic(q_hi))
-    return _from_range(found.chain, found.initial_input, limits, source, piece)[0] is not None
+    return (
+        _from_range(found.chain, found.initial_input, qpos, input_map, source, piece)[0] is not None
+    )
 
 
 def input_stroke(
@@ -130,9 +136,8 @@ def input_stroke(
     notes: list[str] = []
     got = _qpos_range(model, act, found.input_joint)
     if got is not None:
-        (q_lo, q_hi), source = got
-        limits = (input_map.analytic(q_lo), input_map.analytic(q_hi))
-        stroke, notes = _from_range(chain, x0, limits, source, piece)
+        qpos, source = got
+        stroke, notes = _from_range(chain, x0, qpos, input_map, source, piece)
         if stroke is not None:
             return stroke, notes
     margin = STROKE_CLEARANCE * (r_hi - r_lo)

@@ -72,6 +72,10 @@ class RecognisedChain:
     loop_gap: float  # largest distance between a connect's two points at qpos0 [m]
     branch_error: float  # distance of the measured points from the branch's [m]
     findings: tuple[str, ...] = ()  # what is odd but not fatal (stroke clipped, no actuator)
+    # Joints of the chain whose range does not hold their qpos0 (Cassie's feet: the ranges
+    # bound the mirror assembly, where its keyframe stands): the chain is judged about
+    # qpos0, which those limits would push off its assembly, so a run lifts them.
+    lifted_limits: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -532,6 +536,7 @@ def _metadata(
         initial_input=x0,
         loops=tuple(loops),
     )
+    lifted, lift_notes = _ranges_off_qpos0(model, found)
     return RecognisedChain(
         name=name,
         kind=found.kind,
@@ -541,5 +546,27 @@ def _metadata(
         chain=chain,
         loop_gap=max(p.gap for p in group),
         branch_error=found.branch_error,
-        findings=tuple(notes),
+        findings=(*notes, *lift_notes),
+        lifted_limits=lifted,
     )
+
+
+def _ranges_off_qpos0(
+    model: mujoco.MjModel, found: Classified
+) -> tuple[tuple[str, ...], list[str]]:
+    """The chain's joints whose range does not hold their qpos0, and the notes saying so."""
+    lifted, notes = [], []
+    for r in found.joints:
+        q0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
+        lo, hi = (float(v) for v in model.jnt_range[r.joint])
+        if not model.jnt_limited[r.joint] or lo <= q0 <= hi:
+            continue
+        name = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, r.joint)
+        lifted.append(name)
+        notes.append(
+            f"joint {name!r}'s range [{lo:.6g}, {hi:.6g}] does not hold its qpos0 {q0:.6g}: "
+            "it bounds other poses than qpos0's assembly mode, about which the chain is "
+            "judged, and is lifted for the run (give the joint a range holding qpos0, or a "
+            "qpos0 inside its range, to judge the chain where the range is)"
+        )
+    return tuple(lifted), notes

@@ -140,9 +140,9 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     for eq in list(spec.equalities):
         if eq.name in rec.couplings:  # a coupling to a chain held still would hold this one
             spec.delete(eq)
-    for eq in list(spec.equalities):
-        if eq.name in rec.couplings:  # a coupling to a chain held still would hold this one
-            spec.delete(eq)
+    judged = next((c for c in rec.chains if c.metadata.input_joint == chain.input_joint), None)
+    for joint in judged.lifted_limits if judged else ():
+        spec.joint(joint).limited = mujoco.mjtLimited.mjLIMITED_FALSE
     if not chain.actuator:
         spec.add_actuator(
             name=INPUT_MOTOR, target=chain.input_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT
