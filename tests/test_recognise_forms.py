@@ -17,6 +17,10 @@ from mjcf.model.measure import compare_geometry, measure_geometry, pose_qpos
 from mjcf.recognition.annotate import annotate, describe
 from mjcf.recognition.recognise import loop_site_names, recognise
 from sim_validate.harness.instrument import ClosureError, instrument
+from sim_validate.harness.scenario import Scenario
+from sim_validate.validate import prepare_file
+from sim_validate.verdicts.geometry import geometry_verdict
+from sim_validate.verdicts.kinematics import kinematics_verdict
 from tests.conftest import FIVE_BAR
 
 TOL = 1e-9  # [m], [rad]: what the geometry verdict allows; measured ~1e-15
@@ -38,8 +42,8 @@ def _body_form(text: str) -> str:
 def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str, str]) -> None:
     text = _body_form(bundled_texts["cylinder-crank"])
     spec = mujoco.MjSpec.from_string(text)
-    with pytest.raises(ClosureError, match="body/anchor form"):
-        instrument(spec.copy(), drawing=False)
+    raw = instrument(spec.copy(), drawing=False)  # the sites added at the body form's points
+    assert raw.site_names == loop_site_names("loop_Q") and len(raw.connects) == 1
     rec = recognise(spec)
     (chain,) = rec.chains
     s1, s2 = loop_site_names("loop_Q")
@@ -50,6 +54,48 @@ def test_body_form_connect_gets_sites_and_is_measurable(bundled_texts: dict[str,
     assert compare_geometry(chain.metadata, measure_geometry(loaded)) == []
     inst = instrument(rec.spec.copy(), drawing=False)
     assert len(inst.connects) == 1
+
+
+def _body_form_keeping_metadata(text: str) -> str:
+    """A bundled model, its <custom> metadata kept, every site-form connect rewritten in
+    body/anchor form: body1 and body2 the sites' bodies, the anchor site1's position."""
+    spec = mujoco.MjSpec.from_string(text)
+    for eq in spec.equalities:
+        if eq.type == mujoco.mjtEq.mjEQ_CONNECT and eq.objtype == mujoco.mjtObj.mjOBJ_SITE:
+            site1, site2 = spec.site(eq.name1), spec.site(eq.name2)
+            anchor = " ".join(repr(float(v)) for v in site1.pos)
+            b1, b2 = site1.parent.name, site2.parent.name
+            old = f'site1="{eq.name1}" site2="{eq.name2}"'
+            assert text.count(old) == 1
+            text = text.replace(old, f'body1="{b1}" body2="{b2}" anchor="{anchor}"')
+    return text
+
+
+@pytest.mark.parametrize("name", ["four-bar", "slider-crank", "cylinder-crank", "excavator"])
+def test_metadata_model_closed_by_body_form_connects_is_judged(
+    name: str, bundled_texts: dict[str, str], tmp_path: Path
+) -> None:
+    """The metadata path measures a body-form closure as recognition does: through the
+    two points MuJoCo's body form defines at qpos0 (it used to raise ClosureError)."""
+    text = _body_form_keeping_metadata(bundled_texts[name])
+    assert "site1=" not in text.split("<equality>")[1].split("</equality>")[0]
+    path = tmp_path / f"{name}.xml"
+    path.write_text(text)
+    (subject,) = prepare_file(path, scenario=Scenario(), drawing=False).subjects
+    assert subject.instrumented.site_names  # the sites the closure is measured with
+    geometry = geometry_verdict(subject)
+    assert geometry.passed, geometry.findings
+    kinematics = kinematics_verdict(subject.model, subject.meta, subject.chain)
+    assert kinematics.passed, kinematics.findings
+
+
+def test_unnamed_body_form_connect_is_named_in_the_error() -> None:
+    spec = mujoco.MjSpec.from_string(
+        """<mujoco><worldbody><body name="a"><joint type="hinge"/><geom size="0.1"/></body>
+        </worldbody><equality><connect body1="a" anchor="0.1 0 0"/></equality></mujoco>"""
+    )
+    with pytest.raises(ClosureError, match="unnamed <connect> in body/anchor form"):
+        instrument(spec, drawing=False)
 
 
 @pytest.mark.parametrize(

@@ -318,9 +318,10 @@ def _free_inputs(
     return out
 
 
-def _loop_sites(spec: mujoco.MjSpec, model: mujoco.MjModel, equalities: list[int]) -> None:
+def add_loop_sites(spec: mujoco.MjSpec, model: mujoco.MjModel, equalities: list[int]) -> None:
     """A site on each side of every body-form connect among `equalities` (at MuJoCo's own
-    two anchors, each in its body's frame), so that every closure can be measured."""
+    two anchors, each in its body's frame; `model` is `spec` compiled), named by
+    `loop_site_names`, so that every closure can be measured."""
     for e in equalities:
         if int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
             continue
@@ -359,7 +360,7 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
             name += "_"
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
-    _loop_sites(spec, model, eqs.connects)
+    add_loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free) - len(eqs.couplings)
@@ -456,7 +457,7 @@ def _loops_and_sites(
         a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
         if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
             s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
-        else:  # body form: the sites _loop_sites adds at MuJoCo's own two anchors
+        else:  # body form: the sites add_loop_sites adds at MuJoCo's own two anchors
             s1, s2 = loop_site_names(eq)
         point = found.cuts[p.equality]
         loops.append(Loop(eq, point, s1, s2))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mjcf.recognition.recognise import loop_site_names
+from mjcf.recognition.recognise import add_loop_sites, loop_site_names
 from sim_validate.errors import ClosureError
 from sim_validate.harness.trace import FloatArray
 
@@ -64,8 +64,24 @@ def _sensor_name(i: int) -> str:
 def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
     """Compile `spec` with a position sensor on each site a loop closes (the spec is
     modified: pass a copy you own). `drawing`: whether the traces of this model draw the
-    mechanism (no sensor is added for it; see the module docstring).
-    Raises ClosureError for a connect written in the body/anchor form."""
+    mechanism (no sensor is added for it; see the module docstring). A body/anchor-form
+    connect is measured at the two points MuJoCo's body form defines at qpos0, through a
+    site added on each side (`mjcf.recognition.recognise.add_loop_sites`: a model with
+    metadata, unlike a recognised one, does not have them yet)."""
+    if any(
+        eq.type == mujoco.mjtEq.mjEQ_CONNECT and eq.objtype != mujoco.mjtObj.mjOBJ_SITE
+        for eq in spec.equalities
+    ):
+        plain = spec.compile()
+        body_form = [
+            k
+            for k in range(plain.neq)
+            if plain.eq_type[k] == mujoco.mjtEq.mjEQ_CONNECT
+            and plain.eq_objtype[k] != mujoco.mjtObj.mjOBJ_SITE
+            and plain.eq_active0[k]
+            and mujoco.mj_id2name(plain, mujoco.mjtObj.mjOBJ_EQUALITY, k)
+        ]
+        add_loop_sites(spec, plain, body_form)
     loop_sites = {
         name
         for eq in spec.equalities
@@ -94,12 +110,11 @@ def instrument(spec: mujoco.MjSpec, *, drawing: bool = True) -> Instrumented:
             # points.
             eq = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, k) or f"#{k}"
             a, b = loop_site_names(eq)
-            if a not in site_names or b not in site_names:
+            if a not in site_names or b not in site_names:  # unnamed: nothing names its sites
                 raise ClosureError(
-                    f"equality '{eq}' closes a loop with the body/anchor form of <connect>, "
-                    f"which assumes the loop is closed wherever qpos0 puts it; write it as "
-                    f'<connect site1="..." site2="..."/> naming the two points that coincide, '
-                    f"or annotate the model (sim-validate annotate), which adds those sites"
+                    f"equality '{eq}' closes a loop with an unnamed <connect> in body/anchor "
+                    f'form; give it a name (<connect name="..." body1=...>) or write it as '
+                    f'<connect site1="..." site2="..."/> naming the two points that coincide'
                 )
         else:
             a = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, int(model.eq_obj1id[k]))
