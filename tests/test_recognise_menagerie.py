@@ -100,6 +100,9 @@ def test_every_planar_loop_measures_as_its_pins(name: str) -> None:
     assert len(spatial) == (2 if name == "agility_cassie.xml" else 0)
 
 
+DYNAMICS_AS_WRITTEN = {"robotiq_2f85_v4.xml": "compliance", "ufactory_xarm7_hand.xml": "tracking"}
+
+
 @pytest.mark.parametrize("name", ["robotiq_2f85_v4.xml", "ufactory_xarm7_hand.xml"])
 def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> None:
     reports = validate_file(MODELS / name, drawing=False)
@@ -108,6 +111,12 @@ def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> No
         assert report.verdicts["geometry"].passed, report.explain()
         assert report.verdicts["kinematics"].passed, report.explain()
         assert [lp["status"] for lp in report.loops] == ["judged", "judged"]
+        # As written: the 2F-85's closures are soft (solref 0.005 1: 1.28e-4, order 0.02);
+        # the xArm7's frictionloss (1 N m per joint, 3 N m at the input) holds it off the plan.
+        dynamics = report.verdicts["dynamics"]
+        assert dynamics.cause == DYNAMICS_AS_WRITTEN[name], report.explain()
+        if name == "ufactory_xarm7_hand.xml":
+            assert "dry friction (frictionloss) opposes 3 N m" in " ".join(dynamics.findings)
     assert "couples 'right_driver_joint' and 'left_driver_joint'" in reports[0].found or (
         "couples 'left_driver_joint' and 'right_driver_joint'" in reports[0].found
     )
@@ -186,6 +195,35 @@ def test_cassie_feet_with_stiff_closures_pass_dynamics(tmp_path: Path) -> None:
     assert text.count('<equality solref="0.005 1"/>') == 1
     path = tmp_path / "cassie_stiff.xml"
     path.write_text(text.replace('<equality solref="0.005 1"/>', STIFF_EQUALITY))
+    reports = validate_file(path, drawing=False)
+    assert len(reports) == 2
+    for report in reports:
+        assert report.passed, report.explain()
+
+
+# The grippers' two connects stiffened the same way at their dt = 2 ms (k dt^2 = 1.5,
+# b dt = 0.5), and the xArm7's frictionloss removed: measured, dynamics 9.8e-7 (2F-85)
+# and 8.8e-6 (xArm7).
+STIFF_CONNECT = 'solref="-3.75e5 -250" solimp="0.9999 0.9999 0.001 0.5 2"'
+GRIPPER_EDITS = {
+    "robotiq_2f85_v4.xml": [('solimp="0.95 0.99 0.001" solref="0.005 1"/>', STIFF_CONNECT + "/>")],
+    "ufactory_xarm7_hand.xml": [
+        ('_inner_knuckle" solref="0.005 1"/>', '_inner_knuckle" ' + STIFF_CONNECT + "/>"),
+        ('frictionloss="1"', 'frictionloss="0"'),
+    ],
+}
+
+
+@pytest.mark.parametrize("name", list(GRIPPER_EDITS))
+def test_grippers_stiffened_and_frictionless_pass_dynamics(name: str, tmp_path: Path) -> None:
+    """The grippers' dynamics verdicts as written measure the models (soft closures, dry
+    friction), not the harness: without those, each coupled four-bar passes."""
+    text = (MODELS / name).read_text()
+    for old, new in GRIPPER_EDITS[name]:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / name
+    path.write_text(text)
     reports = validate_file(path, drawing=False)
     assert len(reports) == 2
     for report in reports:

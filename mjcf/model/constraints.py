@@ -97,6 +97,15 @@ def effective_inertia(model: mujoco.MjModel, data: mujoco.MjData, dof: int) -> f
     return float(n @ mn)
 
 
+def friction_load(model: mujoco.MjModel, data: mujoco.MjData, dof: int) -> float:
+    """The dry friction a mobility-one mechanism opposes to motion, seen from its
+    coordinate `dof` [N or N m]: sum over the dofs of frictionloss_v |n_v|, n the null
+    vector scaled to 1 on `dof` (virtual work: each joint's friction resists its own
+    motion). MuJoCo's frictionloss is a soft constraint: at low speed it gives less."""
+    n = null_vector(model, data)
+    return float(np.abs(n / n[dof]) @ model.dof_frictionloss)
+
+
 # Hinge axes further apart than this [rad] are not parallel: a planar chain's loop closure
 # then constrains the out-of-plane row too, and the mobility count goes wrong (a hinge
 # tilted 1 degree leaves the bundled cylinder crank mobility 0). Models written by MjSpec

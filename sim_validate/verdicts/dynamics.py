@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from analytic.chain import wrap_angle
+from mjcf.model.constraints import friction_load
 from sim_validate.harness.compare import (
     SETTLE_TIME,
     Comparison,
@@ -326,7 +327,7 @@ def _failure(
             f"{tracking['max_output_error']:.3g} {subject.chain.output_unit}, "
             f"{tracking['relative']:.3g} of the planned excursion (tolerance {TRACKING_TOL:g}): "
             "the verdict would judge another motion than planned; check the drive's gains "
-            "and the load it holds"
+            "and the load it holds" + _friction_words(subject, run.model)
         ], "tracking"
     if c.error > DYNAMICS_TOL:
         if upstream is not None:
@@ -337,6 +338,32 @@ def _failure(
             ], upstream
         return [], "compliance-or-integration"
     return [], None
+
+
+def _friction_words(subject: Subject, model: mujoco.MjModel) -> str:
+    """The dry friction on the driven input at the initial pose, when the model has any,
+    and the lag it can cause against the drive's stiffness, in words ("" without)."""
+    if not np.any(model.dof_frictionloss > 0):
+        return ""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, subject.meta.input_joint)
+    friction = friction_load(model, data, int(model.jnt_dofadr[jid]))
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, subject.drive.actuator)
+    kp = -float(model.actuator_biasprm[aid, 1]) * float(model.actuator_gear[aid, 0]) ** 2
+    hinge = int(model.jnt_type[jid]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+    force, length = ("N m", "rad") if hinge else ("N", "m")
+    lag = (
+        f", up to {friction / kp:.3g} {length} of lag against the drive's kp {kp:.3g} "
+        f"{force}/{length}"
+        if kp > 0
+        else ""
+    )
+    return (
+        f"; the joints' dry friction (frictionloss) opposes {friction:.3g} {force} at the "
+        f"input {subject.meta.input_joint!r} while it moves{lag}: lighten the friction to "
+        "judge the chain's motion"
+    )
 
 
 def _left_branch(subject: Subject, run: ScenarioRun) -> str:
