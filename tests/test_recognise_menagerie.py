@@ -15,6 +15,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjcf.model.constraints import loop_residual, mobility_and_null_vector
+from mjcf.model.measure import pose_qpos
 from mjcf.recognition.recognise import recognise
 from sim_validate.validate import validate_file
 
@@ -228,3 +230,56 @@ def test_grippers_stiffened_and_frictionless_pass_dynamics(name: str, tmp_path: 
     assert len(reports) == 2
     for report in reports:
         assert report.passed, report.explain()
+
+
+# MuJoCo's null vector of a whole gripper (both loops and the mimic) against the prediction
+# composed from each four-bar's analytic J and the coupling (rates per unit input rate,
+# ratios of order 1). Measured: 4.7e-15 (2F-85) and 3.6e-15 (xArm7) over the stroke.
+COMPOSED_TOL = 1e-12
+
+
+@pytest.mark.parametrize("name", ["robotiq_2f85_v4.xml", "ufactory_xarm7_hand.xml"])
+def test_coupled_four_bars_move_as_their_composed_jacobian(name: str) -> None:
+    """The gripper as written is one mechanism of mobility one: its mimic q_b - q_b0 =
+    c0 + c1 (q_a - q_a0) makes the second chain's input rate c1 times the first's, so
+    every joint of the second moves at J_b(x_b) * dx_b/dx_a times the first's input rate.
+    MuJoCo's admissible velocity (the null vector of all equality rows) at the analytic
+    poses over the first chain's stroke is that composition."""
+    path = MODELS / name
+    rec = recognise(mujoco.MjSpec.from_file(str(path)), path=str(path))
+    model, data = rec.model, mujoco.MjData(rec.model)
+    (coupling,) = rec.couplings
+    eq = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, coupling)
+    c0, c1, *higher = model.eq_data[eq][:5]
+    assert c0 == 0.0 and not any(higher)  # a linear mimic
+    joint_b, joint_a = (
+        model.joint(int(i)).name for i in (model.eq_obj1id[eq], model.eq_obj2id[eq])
+    )
+    by_input = {c.metadata.input_joint: c for c in rec.chains}
+    a, b = by_input[joint_a], by_input[joint_b]
+    ma, mb = a.metadata, b.metadata
+    map_a, map_b = ma.joint(joint_a), mb.joint(joint_b)
+    dxb_dxa = map_b.sign * c1 * map_a.sign  # x = sign q + offset on each input
+    worst = 0.0
+    for xa in np.linspace(*ma.stroke, 7)[1:-1]:
+        xb = mb.initial_input + dxb_dxa * (xa - ma.initial_input)
+        data.qpos[:] = model.qpos0
+        for md, chain, x in ((ma, a.chain, xa), (mb, b.chain, xb)):
+            adr, q = pose_qpos(model, md, chain, x)
+            data.qpos[adr] = q
+        mujoco.mj_forward(model, data)
+        assert loop_residual(data) <= LENGTH_TOL  # both loops and the mimic hold there
+        mob, null = mobility_and_null_vector(model, data)
+        assert mob == 1
+        dof = {
+            j.joint: int(model.jnt_dofadr[model.joint(j.joint).id])
+            for j in (*ma.joints, *mb.joints)
+        }
+        null = null / null[dof[joint_a]] * map_a.sign  # per unit rate of x_a
+        for md, chain, x, scale in ((ma, a.chain, xa, 1.0), (mb, b.chain, xb, dxb_dxa)):
+            jac = {k: float(v) for k, v in chain.jacobian(x, branch=md.branch).items()}
+            jac[chain.input_name], jac[""] = 1.0, 0.0
+            for j in md.joints:
+                predicted = j.sign * (jac[j.coordinate] - jac[j.relative_to]) * scale
+                worst = max(worst, abs(null[dof[j.joint]] - predicted))
+    assert worst <= COMPOSED_TOL, worst
