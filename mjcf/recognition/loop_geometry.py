@@ -127,6 +127,7 @@ def _finish(
     )
     pose = {k: float(v) for k, v in chain.pose(x0, branch=branch).items()}
     pose.update(found.pose or {})
+    pose[chain.input_name] = x0  # as put on its range's end (_onto_range)
     return Classified(
         kind, chain, params, branch, err, x0, input_joint, tuple(roles[j] for j in sorted(roles)),
         points, cuts, ground_body, output, plane.n, pose,
