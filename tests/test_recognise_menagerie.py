@@ -17,6 +17,7 @@ import pytest
 
 from mjcf.model.constraints import loop_residual, mobility_and_null_vector
 from mjcf.model.measure import pose_qpos
+from mjcf.recognition.annotate import recognition_json
 from mjcf.recognition.recognise import recognise
 from sim_validate.validate import validate_file
 
@@ -283,3 +284,32 @@ def test_coupled_four_bars_move_as_their_composed_jacobian(name: str) -> None:
                 predicted = j.sign * (jac[j.coordinate] - jac[j.relative_to]) * scale
                 worst = max(worst, abs(null[dof[j.joint]] - predicted))
     assert worst <= COMPOSED_TOL, worst
+
+
+@pytest.mark.parametrize("name", ["robotiq_2f85_v4.xml", "ufactory_xarm7_hand.xml"])
+def test_coupled_jacobian_in_the_json_is_the_models(name: str) -> None:
+    """The leader chain's `coupled` entry (what `check --json` reports) gives the follower
+    chain's joints per unit rate of the leader's input at qpos0: MuJoCo's null vector of the
+    whole gripper as written (both loops and the mimic) there."""
+    path = MODELS / name
+    rec = recognise(mujoco.MjSpec.from_file(str(path)), path=str(path))
+    (leader,) = [c for c in recognition_json(rec)["chains"] if c["coupled"]]
+    (entry,) = leader["coupled"]
+    assert entry["polycoef"] == [0.0, 1.0, 0.0, 0.0, 0.0]
+    jac = entry["jacobian"]
+    assert jac["inputs"] == [leader["input_joint"]]
+    model, data = rec.model, mujoco.MjData(rec.model)
+    mujoco.mj_forward(model, data)
+    mob, null = mobility_and_null_vector(model, data)
+    assert mob == 1
+
+    def dof(joint: str) -> int:
+        return int(model.jnt_dofadr[model.joint(joint).id])
+
+    null = null / null[dof(leader["input_joint"])]
+    assert set(jac["outputs"]) == {
+        entry["joint"],
+        *rec.chain(entry["chain"]).metadata.output_joints,
+    }
+    for joint, (value,) in zip(jac["outputs"], jac["matrix"], strict=True):
+        assert abs(null[dof(joint)] - value) <= COMPOSED_TOL, joint

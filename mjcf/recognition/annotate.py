@@ -26,7 +26,8 @@ from mjcf.metadata import ModelMetadata
 from mjcf.model.custom_fields import PREFIX, read_chains, write_metadata
 from mjcf.model.loader import load_spec
 from mjcf.model.measure import GEOMETRY_TOL
-from mjcf.recognition.recognise import Recognition, recognise
+from mjcf.recognition.couplings import Coupled, coupled_jacobian
+from mjcf.recognition.recognise import RecognisedChain, Recognition, recognise
 
 
 def _unit(unit: str) -> str:
@@ -58,6 +59,19 @@ def describe(rec: Recognition) -> str:
     return "\n".join(lines)
 
 
+def _coupled_json(rec: Recognition, leader: RecognisedChain, k: Coupled) -> dict[str, Any]:
+    follower = rec.chain(k.chain)
+    return {
+        "equality": k.equality,
+        "chain": k.chain,
+        "joint": k.joint,
+        "polycoef": list(k.coupling.coefs),
+        "jacobian": coupled_jacobian(
+            follower.metadata, follower.chain, k.coupling, leader.metadata.input_joint
+        ),
+    }
+
+
 def recognition_json(rec: Recognition) -> dict[str, Any]:
     """The same content as `describe`, as a JSON-able document with a `chains` list."""
     return {
@@ -78,6 +92,7 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
                 "initial_input": c.metadata.initial_input,
                 "loop_gap": c.loop_gap,
                 "findings": list(c.findings),
+                "coupled": [_coupled_json(rec, c, k) for k in c.coupled],
             }
             for c in rec.chains
         ],

@@ -20,7 +20,7 @@ and free inputs' degrees of freedom.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -33,6 +33,7 @@ from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model.compile import compile_spec
 from mjcf.model.constraints import mobility
 from mjcf.recognition.classify import UNKNOWN, Refused, classify, describe_loop
+from mjcf.recognition.couplings import Coupled, coupled_chains
 from mjcf.recognition.loop_geometry import Classified
 from mjcf.recognition.model_stroke import input_stroke, model_range_fits
 from mjcf.recognition.tree import (
@@ -76,6 +77,9 @@ class RecognisedChain:
     # bound the mirror assembly, where its keyframe stands): the chain is judged about
     # qpos0, which those limits would push off its assembly, so a run lifts them.
     lifted_limits: tuple[str, ...] = ()
+    # The chains whose input follows this one's through a joint equality (a mimic): with
+    # them it is one mechanism driven at this input (mjcf.recognition.couplings).
+    coupled: tuple[Coupled, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,10 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
             name += "_"
         names.append(name)
         recognised.append(_metadata(spec, model, data, found, group=group, name=name, acts=acts))
+    leads = coupled_chains(
+        model, {c.metadata.input_joint: c.name for c in recognised}, eqs.couplings
+    )
+    recognised = [replace(c, coupled=tuple(leads.get(c.name, ()))) for c in recognised]
     add_loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
