@@ -120,7 +120,8 @@ class ModelFile(pytest.File):
             return
         for subject in found.subjects:
             chain = ChainJudgement(subject, found, self.scenario, out)
-            for verdict in (*BASE_VERDICTS, *subject.record.scenarios):
+            coupled = ("coupling",) if subject.followers else ()  # it leads a mimic
+            for verdict in (*BASE_VERDICTS, *coupled, *subject.record.scenarios):
                 yield VerdictItem.from_parent(
                     self, name=f"{subject.name}::{verdict}", chain=chain, verdict=verdict
                 )

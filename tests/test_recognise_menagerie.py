@@ -15,11 +15,15 @@ import mujoco
 import numpy as np
 import pytest
 
+from analytic.coupling import PolynomialCoupling
 from mjcf.model.constraints import loop_residual, mobility_and_null_vector
 from mjcf.model.measure import pose_qpos
 from mjcf.recognition.annotate import recognition_json
 from mjcf.recognition.recognise import recognise
-from sim_validate.validate import validate_file
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.subject import Subject
+from sim_validate.validate import prepare_file, validate_file
+from sim_validate.verdicts.coupling import coupling_verdict
 
 MODELS = Path(__file__).parent / "models"
 
@@ -114,12 +118,17 @@ def test_coupled_gripper_four_bars_pass_geometry_and_kinematics(name: str) -> No
         assert report.verdicts["geometry"].passed, report.explain()
         assert report.verdicts["kinematics"].passed, report.explain()
         assert [lp["status"] for lp in report.loops] == ["judged", "judged"]
+        coupling = report.verdicts.get("coupling")
+        assert coupling is None or (coupling.passed and coupling.error <= COMPOSED_TOL)
         # As written: the 2F-85's closures are soft (solref 0.005 1: 1.28e-4, order 0.02);
-        # the xArm7's frictionloss (1 N m per joint, 3 N m at the input) holds it off the plan.
+        # the xArm7's frictionloss (1 N m per joint) holds it off the plan. The leader
+        # (the chain whose input the mimic follows) also gets the coupling verdict.
         dynamics = report.verdicts["dynamics"]
         assert dynamics.cause == DYNAMICS_AS_WRITTEN[name], report.explain()
         if name == "ufactory_xarm7_hand.xml":
-            assert "dry friction (frictionloss) opposes 3 N m" in " ".join(dynamics.findings)
+            # 3 N m on one chain's three joints, 6 N m on the leader's run (both chains)
+            assert "dry friction (frictionloss) opposes" in " ".join(dynamics.findings)
+    assert sum("coupling" in r.verdicts for r in reports) == 1
     assert "couples 'right_driver_joint' and 'left_driver_joint'" in reports[0].found or (
         "couples 'left_driver_joint' and 'right_driver_joint'" in reports[0].found
     )
@@ -313,3 +322,34 @@ def test_coupled_jacobian_in_the_json_is_the_models(name: str) -> None:
     }
     for joint, (value,) in zip(jac["outputs"], jac["matrix"], strict=True):
         assert abs(null[dof(joint)] - value) <= COMPOSED_TOL, joint
+
+
+def _leader(path: Path) -> Subject:
+    (leader,) = [
+        s for s in prepare_file(path, scenario=Scenario(), drawing=False).subjects if s.followers
+    ]
+    return leader
+
+
+def test_coupling_verdict_follows_the_mimic_as_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The xArm7 with its mimic at half rate (q_left = 0.5 q_right): the leader's run keeps
+    the mimic and frees the follower, whose joints then move at half its J (passes to
+    round-off); the same run held against a composition 1 % off fails, naming the joint."""
+    text = (MODELS / "ufactory_xarm7_hand.xml").read_text()
+    assert text.count('polycoef="0 1 0 0 0"') == 1
+    path = tmp_path / "xarm_half.xml"
+    path.write_text(text.replace('polycoef="0 1 0 0 0"', 'polycoef="0 0.5 0 0 0"'))
+    leader = _leader(path)
+    (follower,) = leader.followers
+    assert follower.coupling.coefs[:2] == (0.0, 0.5)
+    verdict = coupling_verdict(leader)
+    assert verdict.passed and verdict.error <= COMPOSED_TOL, verdict.findings
+    assert verdict.coverage["judged_samples"] > 0
+    real_rate = PolynomialCoupling.rate
+    monkeypatch.setattr(PolynomialCoupling, "rate", lambda self, d: 1.01 * real_rate(self, d))
+    wrong = coupling_verdict(leader)
+    assert not wrong.passed and wrong.cause == "kinematics"
+    assert abs(wrong.error - 0.01 / 1.01) <= 1e-9  # relative to the (wrong) prediction
+    assert "composed with the coupling" in wrong.findings[0]

@@ -5,6 +5,8 @@ loops, their kinds and parameters, and what was found in words.
   metadata, and written into an annotated copy of the model.
 - `classify`: Which analytic chain a loop (or two loops sharing a link) is, by topology alone,
   and its parameters measured in the chain's plane.
+- `couplings`: Chains coupled through their inputs (a mimic): which chain leads which, and
+  the follower's Jacobian composed with the coupling.
 - `loop_geometry`: A classified loop (or series of two) measured in its plane: the chain's
   parameters, its input at qpos0 and its branch, and each joint's coordinate, role and sign.
 - `model_stroke`: The stroke of a recognised chain's input: what the model itself says it may
@@ -17,6 +19,7 @@ loops, their kinds and parameters, and what was found in words.
 __all__ = [
     "annotate",
     "classify",
+    "couplings",
     "loop_geometry",
     "model_stroke",
     "recognise",

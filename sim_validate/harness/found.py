@@ -35,7 +35,7 @@ from mjcf.model.measure import pose_qpos
 from mjcf.recognition.annotate import compare_declared, describe, recognition_json
 from mjcf.recognition.recognise import RecognisedChain, Recognition, loop_site_names, recognise
 from sim_validate.harness.scenario import Scenario
-from sim_validate.harness.subject import Subject, prepare
+from sim_validate.harness.subject import Follower, Subject, prepare
 
 HOLD_PREFIX = "sim_validate:hold:"
 # Why a recognised chain is not judged when a pre-check (sim_validate.harness.subject) refuses it:
@@ -103,7 +103,10 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     """A copy of the recognised spec in which every other input is held at its initial
     value and every actuator but the chain's own is removed (module docstring)."""
     spec = rec.spec.copy()
+    judged = next((c for c in rec.chains if c.metadata.input_joint == chain.input_joint), None)
+    led = judged.coupled if judged else ()  # its followers move with it, as written
     others = {c.metadata.input_joint for c in rec.chains} - {chain.input_joint}
+    others -= {k.joint for k in led}
     others |= {f.joint for f in rec.free_inputs}
     others |= {j for u in rec.unrecognised for j in u.joints}  # loops not judged stand still
     dt = float(spec.option.timestep)
@@ -137,10 +140,10 @@ def held_spec(rec: Recognition, chain: ModelMetadata) -> mujoco.MjSpec:
     for act in list(spec.actuators):
         if act.name != chain.actuator:
             spec.delete(act)
+    kept = {k.equality for k in led}
     for eq in list(spec.equalities):
-        if eq.name in rec.couplings:  # a coupling to a chain held still would hold this one
+        if eq.name in rec.couplings and eq.name not in kept:  # would hold this chain still
             spec.delete(eq)
-    judged = next((c for c in rec.chains if c.metadata.input_joint == chain.input_joint), None)
     for joint in judged.lifted_limits if judged else ():
         spec.joint(joint).limited = mujoco.mjtLimited.mjLIMITED_FALSE
     if not chain.actuator:
@@ -221,6 +224,7 @@ def _prepared_chains(
                         chain=chain,
                         drawing=drawing,
                         metadata=replace(md, actuator=md.actuator or INPUT_MOTOR),
+                        followers=_followers(r, md),
                     )
                 )
             except SimValidateError as exc:  # this chain cannot be judged; the others can
@@ -232,6 +236,15 @@ def _prepared_chains(
                 notes.append(f"{c.name}: " + REGULAR_START.format(x0=c.metadata.initial_input, x=x))
             break
     return subjects, refused, notes
+
+
+def _followers(rec: Recognition, md: ModelMetadata) -> tuple[Follower, ...]:
+    """The chains the chain of input `md.input_joint` leads through a coupling."""
+    leader = next((c for c in rec.chains if c.metadata.input_joint == md.input_joint), None)
+    return tuple(
+        Follower(rec.chain(k.chain).metadata, rec.chain(k.chain).chain, k.coupling, k.equality)
+        for k in (leader.coupled if leader else ())
+    )
 
 
 def _at_stroke_end(c: RecognisedChain) -> bool:

@@ -10,13 +10,14 @@ scenario's stroke target within the actuator's stroke. A model failing one is ba
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from analytic.chain import Chain
+from analytic.coupling import PolynomialCoupling
 from analytic.errors import SimValidateError
 from mjcf.errors import MetadataError, ModelCompileError, ModelGeometryError
 from mjcf.kinds import KindRecord, kind_record, make_chain
@@ -40,6 +41,17 @@ ASSEMBLY_TOL = 1e-4
 
 
 @dataclass(frozen=True)
+class Follower:
+    """A chain whose input follows the subject's input through a joint coupling (a
+    gripper's mimic): run with it as one mechanism and judged by the coupling verdict."""
+
+    meta: ModelMetadata  # its mapping (recognised)
+    chain: Chain[Any]
+    coupling: PolynomialCoupling  # q_b - q_b0 in terms of the subject's q_a - q_a0
+    equality: str  # the coupling's name in the model
+
+
+@dataclass(frozen=True)
 class Subject:
     """One model, ready for `sim_validate.verdicts.pipeline.judge`."""
 
@@ -50,6 +62,7 @@ class Subject:
     loaded: LoadedModel  # the metadata, checked against the compiled model
     chain: Chain[Any]  # the analytic chain it is compared with
     drive: Drive  # which actuator moves the input, and how (sim_validate.harness.drive)
+    followers: tuple[Follower, ...] = field(default=())  # chains its input leads (mimic)
 
     @property
     def meta(self) -> ModelMetadata:
@@ -73,12 +86,14 @@ def prepare(
     chain: Chain[Any] | None = None,
     drawing: bool = True,
     metadata: ModelMetadata | None = None,
+    followers: tuple[Follower, ...] = (),
 ) -> Subject:
     """Compile `spec` (left unchanged) with the harness's sensors (`drawing`: every site and
     body, for the recording; else the loop sites only), read its metadata and run the
     pre-checks (module docstring). `chain`: compare against this chain instead of the one
     the metadata declares (to test a new formula). `metadata`: the chain mapping to use
     instead of the model's own fields (one recognised chain's, `sim_validate.harness.found`).
+    `followers`: the chains its input leads through a coupling kept in `spec`.
     Raises a SimValidateError subclass naming the problem."""
     try:
         instrumented = instrument(spec.copy(), drawing=drawing)
@@ -101,7 +116,7 @@ def prepare(
         add_harness_servo(driven, instrumented.model, meta, chain)
         instrumented = instrument(driven, drawing=drawing)
         loaded = validate(instrumented.model, path=where, metadata=metadata)
-    return Subject(name, where, spec, instrumented, loaded, chain, drive)
+    return Subject(name, where, spec, instrumented, loaded, chain, drive, followers)
 
 
 # An output whose ratio to the input stays below this (relative to the largest ratio of any

@@ -1,6 +1,8 @@
-"""The verdicts: geometry, kinematics, dynamics and dead-centre, why one failed, and the
+"""The verdicts: geometry, kinematics, coupling, dynamics and dead-centre, why one failed, and the
 pipeline that asks them of prepared models.
 
+- `coupling`: The coupling verdict: do chains coupled through their inputs move as one
+  mechanism?
 - `dead_centre`: The dead-centre scenario: the cylinder crank driven by its crank through theta2
   = pi.
 - `diagnose`: Why a verdict failed: the causes, each with what it means and what to change, and
@@ -14,6 +16,7 @@ pipeline that asks them of prepared models.
 """
 
 __all__ = [
+    "coupling",
     "dead_centre",
     "diagnose",
     "dynamics",

@@ -2,7 +2,8 @@
 
 `judge` is the one function from models to verdicts: `validate_model` (a file), the sweep
 (designs built in memory) and the bench (timing it) all call it. Per subject: the geometry
-and kinematics verdicts at analytic poses; the stroke scenario simulated at dt and at dt / 2
+and kinematics verdicts at analytic poses (and the coupling verdict where its input leads
+other chains through a mimic); the stroke scenario simulated at dt and at dt / 2
 (the subjects of one call rolled out together, one `simulate_batch` per timestep and model
 size, in `nthread` threads) and judged by the dynamics verdict; then the extra scenarios
 its kind's record names (the dead-centre run of a cylinder crank).
@@ -20,6 +21,7 @@ from sim_validate.harness.scenario import Scenario
 from sim_validate.harness.simulate import simulate_batch
 from sim_validate.harness.subject import Subject
 from sim_validate.harness.trace import Trace
+from sim_validate.verdicts.coupling import coupling_verdict
 from sim_validate.verdicts.dead_centre import dead_centre_run, unreachable
 from sim_validate.verdicts.dynamics import ScenarioRun, dynamics_verdict, judge_run, stroke_controls
 from sim_validate.verdicts.geometry import geometry_verdict
@@ -60,7 +62,10 @@ def judge(
         kinematics = kinematics_verdict(s.model, s.meta, s.chain)
         if not geometry.passed and not kinematics.passed:  # the ratio follows the links
             kinematics = dataclasses.replace(kinematics, cause=geometry.cause)
-        verdicts.append({"geometry": geometry, "kinematics": kinematics})
+        found = {"geometry": geometry, "kinematics": kinematics}
+        if s.followers:  # chains its input leads through a coupling: one mechanism
+            found["coupling"] = coupling_verdict(s)
+        verdicts.append(found)
     resolved = [scenario.at(float(s.model.opt.timestep)) for s in subjects]
     runs = _stroke_runs(subjects, resolved, nthread)
     half = _stroke_runs(subjects, [sc.halved() for sc in resolved], nthread, [r.plan for r in runs])

@@ -54,7 +54,7 @@ def order_reading(order: float) -> str:
 class Verdict:
     """The answer to one question about a model."""
 
-    name: str  # "geometry", "kinematics", "dynamics" or "dead-centre"
+    name: str  # "geometry", "kinematics", "coupling", "dynamics" or "dead-centre"
     passed: bool
     error: float  # the measured error, in the verdict's unit
     tolerance: float
