@@ -372,7 +372,8 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free) - len(eqs.couplings)
-    findings += [_coupling_words(model, e) for e in eqs.couplings]
+    leading = {k.equality for ks in leads.values() for k in ks}
+    findings += [_coupling_words(model, e, ename(e) in leading) for e in eqs.couplings]
     findings += _mobility_findings(model, mob, expected, unrecognised)
     return Recognition(
         spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
@@ -381,21 +382,30 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     )  # fmt: skip
 
 
-def _coupling_words(model: mujoco.MjModel, e: int) -> str:
-    """A joint or tendon equality in words, and what judging does with it."""
+def _coupling_words(model: mujoco.MjModel, e: int, leads: bool) -> str:
+    """A joint or tendon equality in words, and what judging does with it (`leads`: it
+    couples two chains' inputs, mjcf.recognition.couplings)."""
     obj = (
         mujoco.mjtObj.mjOBJ_JOINT
         if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
         else mujoco.mjtObj.mjOBJ_TENDON
     )
     ids = [int(model.eq_obj1id[e]), int(model.eq_obj2id[e])]
-    names = " and ".join(repr(name_of(model, obj, i)) for i in ids if i >= 0)
+    joints = [name_of(model, obj, i) for i in ids if i >= 0]  # follower, leader
+    names = " and ".join(repr(j) for j in joints)
     coefs = " ".join(f"{c:g}" for c in model.eq_data[e][:5])
     return (
         f"equality {name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)!r} couples {names} "
         f"(polycoef {coefs}): it removes one degree of freedom from the expected mobility; "
-        "each chain is judged on its own, with the couplings and every other actuator "
-        "removed and its input driven by the harness"
+        + (
+            f"the chain of {joints[1]!r} is judged with it kept and the chain of "
+            f"{joints[0]!r} following, as one mechanism (the coupling verdict), the chain of "
+            f"{joints[0]!r} on its own with it removed; every other actuator removed and each "
+            "input driven by the harness"
+            if leads
+            else "each chain is judged on its own, with the couplings and every other "
+            "actuator removed and its input driven by the harness"
+        )
     )
 
 
