@@ -34,6 +34,7 @@ from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model.constraints import FloatArray
 from mjcf.model.kind_measures import CycleMeasure, Plane
 from mjcf.recognition.model_stroke import input_stroke
+from mjcf.recognition.sites import add_site, body_local, loop_site_names, point_site_name
 from mjcf.recognition.tree import LoopPath, loop_path, name_of
 
 # A connect whose two points are farther apart at qpos0 than this share of the linkage's size
@@ -263,10 +264,6 @@ def _chain_metadata(
     acts: dict[int, list[int]],
     jacobian: dict[str, Any],
 ) -> LinkageChainFound:
-    # recognise imports this module (its hook); its site helpers are imported at call time
-    # so that the chains found here name and place their sites exactly as its own do
-    from mjcf.recognition.recognise import _add_site, _local, loop_site_names, point_site_name
-
     ids, signs = got.joint_ids, got.signs
     mapped = [n for n in ids if n not in held]
     joints = tuple(
@@ -293,11 +290,11 @@ def _chain_metadata(
         j = ids[n]
         parent = int(model.body_parentid[model.jnt_bodyid[j]])
         site = point_site_name(name, n)
-        _add_site(
+        add_site(
             spec,
             name_of(model, mujoco.mjtObj.mjOBJ_BODY, parent),
             site,
-            _local(data, parent, data.xanchor[j]),
+            body_local(data, parent, data.xanchor[j]),
         )
         sites[n] = site
     x0 = float(chain.linkage.q0[chain.linkage.input_index[0]])

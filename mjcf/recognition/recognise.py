@@ -25,7 +25,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
-import numpy as np
 
 from analytic.chain import Chain, wrap
 from analytic.series import SECOND_PREFIX
@@ -34,9 +33,18 @@ from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model.compile import compile_spec
 from mjcf.model.constraints import mobility
 from mjcf.recognition.classify import UNKNOWN, Refused, classify, describe_loop, plane_normal_of
+from mjcf.recognition.couplings import Coupled, coupled_chains
 from mjcf.recognition.linkage import LinkageChainFound, linkage_chains
 from mjcf.recognition.loop_geometry import Classified
 from mjcf.recognition.model_stroke import input_stroke, model_range_fits
+from mjcf.recognition.sites import (
+    SITE_PREFIX,
+    add_loop_sites,
+    add_site,
+    body_local,
+    loop_site_names,
+    point_site_name,
+)
 from mjcf.recognition.tree import (
     JOINT_DOFS,
     JOINT_TYPES,
@@ -46,19 +54,6 @@ from mjcf.recognition.tree import (
     name_of,
     path_joints,
 )
-
-SITE_PREFIX = "sim_validate:"  # names of what recognise adds to a spec
-
-
-def loop_site_names(equality: str) -> tuple[str, str]:
-    """Names of the two sites added for a body-form connect named `equality`: on body1 and
-    on body2 at the connect point (the prefix keeps them from clashing with a model's)."""
-    return f"{SITE_PREFIX}loop:{equality}:1", f"{SITE_PREFIX}loop:{equality}:2"
-
-
-def point_site_name(chain: str, point: str) -> str:
-    """Name of the site added at analytic point `point` (a joint's anchor) of a chain."""
-    return f"{SITE_PREFIX}point:{chain}:{point}"
 
 
 @dataclass(frozen=True)
@@ -77,6 +72,13 @@ class RecognisedChain:
     # A planar linkage of mobility M (one chain per input): J of the whole linkage at qpos0,
     # {"inputs", "outputs", "matrix"} in the model's joint coordinates.
     linkage_jacobian: dict[str, Any] | None = None
+    # Joints of the chain whose range does not hold their qpos0 (Cassie's feet: the ranges
+    # bound the mirror assembly, where its keyframe stands): the chain is judged about
+    # qpos0, which those limits would push off its assembly, so a run lifts them.
+    lifted_limits: tuple[str, ...] = ()
+    # The chains whose input follows this one's through a joint equality (a mimic): with
+    # them it is one mechanism driven at this input (mjcf.recognition.couplings).
+    coupled: tuple[Coupled, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -220,16 +222,6 @@ def _actuators(model: mujoco.MjModel) -> dict[int, list[int]]:
     return out
 
 
-def _add_site(spec: mujoco.MjSpec, body: str, name: str, pos: Any) -> None:
-    if any(s.name == name for s in spec.sites):
-        return  # an annotated copy recognised again: the site is there already
-    spec.body(body).add_site(name=name, pos=[float(v) for v in pos], size=[0.01, 0.0, 0.0])
-
-
-def _local(data: mujoco.MjData, body: int, world: Any) -> Any:
-    return data.xmat[body].reshape(3, 3).T @ (np.asarray(world) - data.xpos[body])
-
-
 class _Equalities:
     """The model's equalities by what they do at qpos0."""
 
@@ -352,18 +344,6 @@ def _free_inputs(
     return out
 
 
-def _loop_sites(spec: mujoco.MjSpec, model: mujoco.MjModel, equalities: list[int]) -> None:
-    """A site on each side of every body-form connect among `equalities` (at MuJoCo's own
-    two anchors, each in its body's frame), so that every closure can be measured."""
-    for e in equalities:
-        if int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
-            continue
-        s1, s2 = loop_site_names(name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e))
-        a, b = int(model.eq_obj1id[e]), max(int(model.eq_obj2id[e]), 0)
-        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, a), s1, model.eq_data[e][0:3])
-        _add_site(spec, name_of(model, mujoco.mjtObj.mjOBJ_BODY, b), s2, model.eq_data[e][3:6])
-
-
 def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     """The chains, free inputs and loops not judged of `spec` (not modified: the result's
     spec is a copy with the added sites). `path`: for messages. Raises ModelCompileError if
@@ -406,11 +386,16 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
                 lk.notes, lk.jacobian,
             )
         )  # fmt: skip
-    _loop_sites(spec, model, eqs.connects)
+    leads = coupled_chains(
+        model, {c.metadata.input_joint: c.name for c in recognised}, eqs.couplings
+    )
+    recognised = [replace(c, coupled=tuple(leads.get(c.name, ()))) for c in recognised]
+    add_loop_sites(spec, model, eqs.connects)
     model, data = _compile(spec, repr(path) + " with the recognised sites")
     mob = mobility(model, data)
     expected = len(recognised) + sum(f.dofs for f in free) - len(eqs.couplings)
-    findings += [_coupling_words(model, e) for e in eqs.couplings]
+    leading = {k.equality for ks in leads.values() for k in ks}
+    findings += [_coupling_words(model, e, ename(e) in leading) for e in eqs.couplings]
     findings += _mobility_findings(model, mob, expected, unrecognised)
     return Recognition(
         spec, model, tuple(recognised), tuple(free), tuple(unrecognised),
@@ -419,21 +404,30 @@ def recognise(spec: mujoco.MjSpec, *, path: str = "<spec>") -> Recognition:
     )  # fmt: skip
 
 
-def _coupling_words(model: mujoco.MjModel, e: int) -> str:
-    """A joint or tendon equality in words, and what judging does with it."""
+def _coupling_words(model: mujoco.MjModel, e: int, leads: bool) -> str:
+    """A joint or tendon equality in words, and what judging does with it (`leads`: it
+    couples two chains' inputs, mjcf.recognition.couplings)."""
     obj = (
         mujoco.mjtObj.mjOBJ_JOINT
         if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
         else mujoco.mjtObj.mjOBJ_TENDON
     )
     ids = [int(model.eq_obj1id[e]), int(model.eq_obj2id[e])]
-    names = " and ".join(repr(name_of(model, obj, i)) for i in ids if i >= 0)
+    joints = [name_of(model, obj, i) for i in ids if i >= 0]  # follower, leader
+    names = " and ".join(repr(j) for j in joints)
     coefs = " ".join(f"{c:g}" for c in model.eq_data[e][:5])
     return (
         f"equality {name_of(model, mujoco.mjtObj.mjOBJ_EQUALITY, e)!r} couples {names} "
         f"(polycoef {coefs}): it removes one degree of freedom from the expected mobility; "
-        "each chain is judged on its own, with the couplings and every other actuator "
-        "removed and its input driven by the harness"
+        + (
+            f"the chain of {joints[1]!r} is judged with it kept and the chain of "
+            f"{joints[0]!r} following, as one mechanism (the coupling verdict), the chain of "
+            f"{joints[0]!r} on its own with it removed; every other actuator removed and each "
+            "input driven by the harness"
+            if leads
+            else "each chain is judged on its own, with the couplings and every other "
+            "actuator removed and its input driven by the harness"
+        )
     )
 
 
@@ -456,10 +450,9 @@ def _mobility_findings(
 
 
 def _joint_maps(model: mujoco.MjModel, found: Classified) -> list[JointMap]:
-    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose."""
-    pose = {
-        k: float(v) for k, v in found.chain.pose(found.initial_input, branch=found.branch).items()
-    }
+    """Each joint's map (analytic = sign * qpos + offset) at the chain's initial pose, as
+    measured (`Classified.pose`)."""
+    pose = found.pose
     joints = []
     for r in found.joints:
         qpos0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
@@ -504,7 +497,7 @@ def _loops_and_sites(
         a, b = int(model.eq_obj1id[p.equality]), int(model.eq_obj2id[p.equality])
         if int(model.eq_objtype[p.equality]) == int(mujoco.mjtObj.mjOBJ_SITE):
             s1, s2 = (name_of(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in (a, b))
-        else:  # body form: the sites _loop_sites adds at MuJoCo's own two anchors
+        else:  # body form: the sites add_loop_sites adds at MuJoCo's own two anchors
             s1, s2 = loop_site_names(eq)
         point = found.cuts[p.equality]
         loops.append(Loop(eq, point, s1, s2))
@@ -513,11 +506,11 @@ def _loops_and_sites(
         if joint >= 0 and point not in sites:
             parent = int(model.body_parentid[model.jnt_bodyid[joint]])
             site = point_site_name(name, point)
-            _add_site(
+            add_site(
                 spec,
                 name_of(model, mujoco.mjtObj.mjOBJ_BODY, parent),
                 site,
-                _local(data, parent, world),
+                body_local(data, parent, world),
             )
             sites[point] = site
     parts = KINDS[found.kind].signature.parts
@@ -584,6 +577,7 @@ def _metadata(
         initial_input=x0,
         loops=tuple(loops),
     )
+    lifted, lift_notes = _ranges_off_qpos0(model, found)
     return RecognisedChain(
         name=name,
         kind=found.kind,
@@ -593,5 +587,27 @@ def _metadata(
         chain=chain,
         loop_gap=max(p.gap for p in group),
         branch_error=found.branch_error,
-        findings=tuple(notes),
+        findings=(*notes, *lift_notes),
+        lifted_limits=lifted,
     )
+
+
+def _ranges_off_qpos0(
+    model: mujoco.MjModel, found: Classified
+) -> tuple[tuple[str, ...], list[str]]:
+    """The chain's joints whose range does not hold their qpos0, and the notes saying so."""
+    lifted, notes = [], []
+    for r in found.joints:
+        q0 = float(model.qpos0[model.jnt_qposadr[r.joint]])
+        lo, hi = (float(v) for v in model.jnt_range[r.joint])
+        if not model.jnt_limited[r.joint] or lo <= q0 <= hi:
+            continue
+        name = name_of(model, mujoco.mjtObj.mjOBJ_JOINT, r.joint)
+        lifted.append(name)
+        notes.append(
+            f"joint {name!r}'s range [{lo:.6g}, {hi:.6g}] does not hold its qpos0 {q0:.6g}: "
+            "it bounds other poses than qpos0's assembly mode, about which the chain is "
+            "judged, and is lifted for the run (give the joint a range holding qpos0, or a "
+            "qpos0 inside its range, to judge the chain where the range is)"
+        )
+    return tuple(lifted), notes
