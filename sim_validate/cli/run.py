@@ -23,6 +23,7 @@ from sim_validate.errors import UsageError
 from sim_validate.harness.scenario import Scenario
 
 if TYPE_CHECKING:
+    from sim_validate.harness.found import Found
     from sim_validate.validate import ModelReport
 
 
@@ -86,10 +87,11 @@ def _closing_lines(out: Path, reports: Sequence[ModelReport]) -> str:
     return "\n".join(lines)
 
 
-def _print_table(reports: Sequence[ModelReport]) -> None:
-    from sim_validate.runtime.summary import table
+def _print_tally(reports: Sequence[ModelReport]) -> None:
+    """What closes the streamed table: the tally and the legend of its order column."""
+    from sim_validate.runtime.summary import Table
 
-    print(table(reports))
+    print(Table.foot(reports))
     if any(
         r.verdicts.get("dynamics") and "order" in r.verdicts["dynamics"].details for r in reports
     ):
@@ -111,11 +113,14 @@ def run_command(args: argparse.Namespace) -> int:
         check_baseline_target(args.write_baseline, out=args.out)
     for t in args.models:
         _file_or_name(t, command="run")
+    from sim_validate.cli.stream import StreamedTable
     from sim_validate.runtime.runner import resolve, run_models
     from sim_validate.runtime.summary import summary_document, to_json_text
 
-    # The output workers are started by run_models once every input is checked.
-    reports = run_models(resolve(args.models), scenario=scenario, out=args.out)
+    # The output workers are started by run_models once every input is checked; the
+    # table's rows are printed as each model is judged.
+    with StreamedTable(rows=not args.json) as stream:
+        reports = run_models(resolve(args.models), scenario=scenario, out=args.out, events=stream)
     document = json.loads(to_json_text(summary_document(reports, scenario)))
     passed = all(r.passed for r in reports)
     comparison = compare(stored, document, source=str(args.baseline)) if stored else None
@@ -125,7 +130,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(to_json_text(document))
     else:
-        _print_table(reports)
+        _print_tally(reports)
         for r in reports:
             if not r.passed:
                 print(r.explain())
@@ -143,15 +148,26 @@ def run_command(args: argparse.Namespace) -> int:
 
 def check_command(args: argparse.Namespace) -> int:
     """`sim-validate check PATH.xml`: validate one model and say in words what is wrong."""
+    from sim_validate.cli.stream import StreamedTable
     from sim_validate.runtime.runner import ModelRef, run_models
     from sim_validate.runtime.summary import summary_document, to_json_text
     from sim_validate.validate import model_name
 
     path = Path(args.model)
+
+    def preamble(found: Sequence[Found]) -> list[str]:
+        """What was found in the model and how its metadata differs, before the rows."""
+        (f,) = found
+        lines = [f"{path}: found {f.description}"] if f.description else []
+        return lines + [f"{path}: its metadata and the model differ: {d}" for d in f.differences]
+
     try:
         scenario = _scenario(args)
         _file_or_name(args.model, command="check")
-        reports = run_models([ModelRef(model_name(path), path)], scenario=scenario, out=args.out)
+        with StreamedTable(rows=not args.json, preamble=None if args.json else preamble) as s:
+            reports = run_models(
+                [ModelRef(model_name(path), path)], scenario=scenario, out=args.out, events=s
+            )
     except SimValidateError as exc:
         if args.json:  # a script learns what was found, and why nothing was judged
             error = {"error": str(exc), "exit_code": 2, "found": getattr(exc, "found", None)}
@@ -162,11 +178,7 @@ def check_command(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(to_json_text(summary_document(reports, scenario)))
         return EXIT_PASSED if passed else EXIT_FAILED
-    if reports[0].found:
-        print(f"{path}: found {reports[0].found}")
-    for difference in reports[0].differences:
-        print(f"{path}: its metadata and the model differ: {difference}")
-    _print_table(reports)
+    _print_tally(reports)
     for r in reports:
         what = f"the {r.kind}" + (f" '{r.chain['name']}'" if r.chain else "")
         claim = "it declares" if not r.found else "found in it"

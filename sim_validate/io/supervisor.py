@@ -200,6 +200,8 @@ def _wait(
     signum = os.WTERMSIG(status)
     with contextlib.suppress(Exception):  # best effort: the next run's clean-up is the same
         recover(_read_notes(notes))
+    if sys.stderr.isatty():  # the line of a progress bar the work process was drawing
+        sys.stderr.write("\r\x1b[K")
     if received or signum in _HANDLED:
         print(INTERRUPTED, file=sys.stderr)
         return 128 + (received[0] if received else signum)

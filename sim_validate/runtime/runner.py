@@ -18,6 +18,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from analytic.errors import SimValidateError
 from mjcf.bundled import BUNDLED, bundled_path
@@ -34,8 +35,10 @@ from sim_validate.errors import UsageError
 from sim_validate.harness.found import Found
 from sim_validate.harness.scenario import Scenario
 from sim_validate.harness.subject import Subject
+from sim_validate.io import mujoco_warnings
 from sim_validate.io.lock import folder_lock
 from sim_validate.runtime.budget import OUTPUT_WRITERS, check_budget
+from sim_validate.runtime.events import RunEvents, Silent
 from sim_validate.runtime.folder import (
     earlier_summary,
     remove_outputs,
@@ -97,24 +100,27 @@ def run_models(
     scenario: Scenario,
     out: Path | None,
     writer: OutputWriter | None = None,
+    events: RunEvents | None = None,
 ) -> list[ModelReport]:
     """Validate each model in turn; with `out`, write its outputs (through `writer`, made
     here once every input is checked if not given, and closed here in every case) and the
     summary, replacing the folder's earlier outputs (see `sim_validate.runtime.folder`). The
     budget is checked first and every model read once and checked (prepare_file), so a
-    bad input writes nothing at all; a model of several chains gives a report per chain."""
+    bad input writes nothing at all; a model of several chains gives a report per chain.
+    `events` is told of each model as it is judged (`sim_validate.runtime.events`)."""
+    events = events or Silent()
     try:
-        subjects = _prepared(refs, scenario=scenario, writing=out is not None)
+        read, subjects = _prepared(refs, scenario=scenario, writing=out is not None)
         if out is None:
             if writer is not None:
                 writer.close()  # nothing to write
-            return [_validate(s, scenario, f) for f, s in subjects]
+            events.planned([r.found for r in read])
+            return [_validate(s, scenario, f, events) for f, s in subjects]
         with contextlib.suppress(OSError):  # an unusable path is diagnosed just below
             out.mkdir(parents=True, exist_ok=True)
         check_output_dir(out)
-        names = [s.name for _, s in subjects]
-        _check_targets(out, names)
-        return _run_into(out, subjects, scenario, names, writer)
+        _check_targets(out, [s.name for _, s in subjects])
+        return _run_into(out, read, subjects, scenario, writer, events)
     except BaseException:
         if writer is not None:
             writer.close(cancel=True)
@@ -123,13 +129,15 @@ def run_models(
 
 def _run_into(
     out: Path,
-    subjects: list[tuple[Found, Subject]],
+    read: list[_Read],
+    subjects: list[tuple[_Read, Subject]],
     scenario: Scenario,
-    names: list[str],
     writer: OutputWriter | None,
+    events: RunEvents,
 ) -> list[ModelReport]:
     """The checked subjects validated and written into `out` under its lock, the folder
     put right (each model's files complete or absent) whatever interrupts it."""
+    names = [s.name for _, s in subjects]
     with folder_lock(out):
         progress = _Progress(out, scenario, names)
         try:
@@ -141,8 +149,9 @@ def _run_into(
                 raise RunOutputError(f"{exc}{changed}") from exc
             writer = writer or OutputWriter()
             writer.warm_up()
+            events.planned([r.found for r in read])
             for f, subject in subjects:
-                report = _validate(subject, scenario, f)
+                report = _validate(subject, scenario, f, events)
                 pending = writer.submit(
                     out, report.name, report.traces, report.singular, report.to_json()
                 )
@@ -169,16 +178,27 @@ def _run_into(
                 remove_stale_temps(out)
 
 
+class _Read(NamedTuple):
+    """A model file read and checked, with MuJoCo's warnings while it was read."""
+
+    found: Found
+    warnings: list[str]
+
+
 def _prepared(
     refs: Sequence[ModelRef], *, scenario: Scenario, writing: bool
-) -> list[tuple[Found, Subject]]:
+) -> tuple[list[_Read], list[tuple[_Read, Subject]]]:
     """Every model read once and checked, each subject named by its output name when the
     run writes, and the budget of the whole run checked: a bad input raises here, before
-    anything is written."""
-    found = [prepare_file(r.path, scenario=scenario, name=r.name, drawing=writing) for r in refs]
+    anything is written (its warnings then stay for the error's message)."""
+    found, warned = [], []
+    for r in refs:
+        found.append(prepare_file(r.path, scenario=scenario, name=r.name, drawing=writing))
+        warned.append(mujoco_warnings.take())
     if writing:
         found = with_output_names(found)
-    subjects = [(f, s) for f in found for s in f.subjects]
+    read = [_Read(f, w) for f, w in zip(found, warned, strict=True)]
+    subjects = [(r, s) for r in read for s in r.found.subjects]
     steps = [float(s.model.opt.timestep) for _, s in subjects]  # a scenario's own: theirs
     check_budget(
         scenario,
@@ -186,14 +206,19 @@ def _prepared(
         processes=OUTPUT_WRITERS if writing else 0,
         timestep=min(steps or [0]),
     )
-    return subjects
+    return read, subjects
 
 
-def _validate(subject: Subject, scenario: Scenario, found: Found) -> ModelReport:
+def _validate(subject: Subject, scenario: Scenario, read: _Read, events: RunEvents) -> ModelReport:
+    events.starting(subject.name)
     t = time.perf_counter()
     (judgement,) = pipeline.judge([subject], scenario)
-    report = report_of(subject, judgement, scenario, found)
-    return dataclasses.replace(report, timings={"verdicts": time.perf_counter() - t})
+    report = report_of(subject, judgement, scenario, read.found)
+    report = dataclasses.replace(report, timings={"verdicts": time.perf_counter() - t})
+    # The file's own warnings (from reading it) go with its first subject.
+    first = read.found.subjects.index(subject) == 0
+    events.judged(report, [*(read.warnings if first else []), *mujoco_warnings.take()])
+    return report
 
 
 def _check_targets(out: Path, names: Sequence[str]) -> None:

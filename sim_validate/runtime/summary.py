@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -50,22 +51,45 @@ def to_json_text(document: dict[str, Any]) -> str:
     return json.dumps(_finite(document), indent=2, allow_nan=False) + "\n"
 
 
-def table(reports: Sequence[ModelReport]) -> str:
-    """One row per verdict: its error against its tolerance, PASS or FAIL, and the cause
-    of a failure. The model column is as wide as the longest name, so columns stay put."""
-    width = max([len("model"), *(len(r.name) for r in reports)])
-    head = f"{'model':<{width}} {'verdict':<12} {'error':>10} {'tolerance':>10}  result  cause"
-    lines = [head, "-" * len(head)]
-    for r in reports:
-        for key, v in r.verdicts.items():
+@dataclass(frozen=True)
+class Table:
+    """The human table of a run, printed a model at a time (`sim-validate run` streams it):
+    one row per verdict, its error against its tolerance, PASS or FAIL, and the cause of a
+    failure. The model column is as wide as the longest of the run's names, all known
+    before the first model runs, so the columns never move between models."""
+
+    width: int
+
+    @classmethod
+    def for_names(cls, names: Iterable[str]) -> Table:
+        return cls(max([len("model"), *(len(n) for n in names)]))
+
+    def head(self) -> str:
+        head = (
+            f"{'model':<{self.width}} {'verdict':<12} {'error':>10} {'tolerance':>10}  "
+            "result  cause"
+        )
+        return f"{head}\n{'-' * len(head)}"
+
+    def rows(self, report: ModelReport) -> str:
+        lines = []
+        for key, v in report.verdicts.items():
             extra = ""
             if key == "dynamics" and v.details.get("order") is not None:
                 extra = f"  (order {v.details['order']:.2f})"
             result = "PASS" if v.passed else "FAIL"
             lines.append(
-                f"{r.name:<{width}} {key:<12} {v.error:>10.2e} {v.tolerance:>10.1e}  "
+                f"{report.name:<{self.width}} {key:<12} {v.error:>10.2e} {v.tolerance:>10.1e}  "
                 f"{result:<6}  {v.cause or '-':<13} [{v.unit}]{extra}"
             )
-    n_pass = sum(r.passed for r in reports)
-    lines.append(f"{n_pass}/{len(reports)} models passed")
-    return "\n".join(lines)
+        return "\n".join(lines)
+
+    @staticmethod
+    def foot(reports: Sequence[ModelReport]) -> str:
+        return f"{sum(r.passed for r in reports)}/{len(reports)} models passed"
+
+
+def table(reports: Sequence[ModelReport]) -> str:
+    """The whole table of `reports` at once."""
+    t = Table.for_names(r.name for r in reports)
+    return "\n".join([t.head(), *(t.rows(r) for r in reports), t.foot(reports)])
