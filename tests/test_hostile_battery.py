@@ -17,7 +17,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import CLI, FAST, RunCli, cli_env, run_main, snapshot
+from conftest import CLI, CLI_TIMEOUT, FAST, RunCli, cli_env, run_main, snapshot
 
 from mjcf.bundled import bundled_path
 from mjcf.errors import OutputError
@@ -97,10 +97,9 @@ def test_hostile_chain_names_stay_inside_out_and_leave_the_users_files(
     for name, data in USER_FILES.items():
         (out / name).write_bytes(data)
 
-    # Outside --out: all but the run's XDG_CONFIG_HOME (conftest.cli_env), where matplotlib
-    # makes its config directory (a known defect of its own, issue 22 item 8).
+    # Outside --out: all of tmp_path, the run's XDG_CONFIG_HOME (conftest.cli_env) too.
     def outside(tree: dict[str, bytes | None]) -> dict[str, bytes | None]:
-        return {k: v for k, v in tree.items() if not k.startswith(("a/b/c/out", "a/b/c/xdg"))}
+        return {k: v for k, v in tree.items() if not k.startswith("a/b/c/out")}
 
     before = outside(snapshot(tmp_path))
     r = run_cli("run", ".x.tmp-1.xml", "--out", "out", "--duration", "0.6", cwd=work)
@@ -113,6 +112,28 @@ def test_hostile_chain_names_stay_inside_out_and_leave_the_users_files(
     assert len(summary["models"]) == 3 and len(listed) == 6
     present = {p.name for p in out.iterdir()}
     assert present == {"summary.json", *listed, *USER_FILES}, present
+
+
+@pytest.mark.slow
+def test_a_run_writes_nothing_under_a_fresh_home_nor_leaves_temporary_files(
+    tmp_path: Path,
+) -> None:
+    """Issue 22 item 8: a fresh HOME got ~/.cache/matplotlib and ~/.config/matplotlib.
+    With HOME and the temporary directory both fresh and empty, and no XDG variables, a
+    run leaves both empty (matplotlib cached into a scratch directory the run removed)."""
+    home, temp, work = tmp_path / "home", tmp_path / "tmp", tmp_path / "work"
+    for d in (home, temp, work):
+        d.mkdir()
+    env = {k: v for k, v in cli_env(work).items() if not k.startswith(("XDG_", "MPL"))}
+    env.update(HOME=str(home), TMPDIR=str(temp))
+    r = subprocess.run(
+        [*CLI, "run", "four-bar", "--out", "out", *FAST],
+        cwd=work, env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "", r.stderr  # no "building the font cache" notice either
+    assert snapshot(home) == {} and snapshot(temp) == {}
+    assert sorted(p.name for p in work.iterdir()) == ["out"]
 
 
 def test_outputs_shared_by_two_models_are_refused_before_simulating(

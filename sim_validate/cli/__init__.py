@@ -9,6 +9,8 @@
 - `run`: `sim-validate run` and `check`: validate models, print the table (its order of
   convergence explained under it) and what is wrong, compare with or write the baseline, and end
   by naming the files written.
+- `stream`: The table of `run` and `check`, printed as the run goes (each model's rows as it is
+  judged, MuJoCo's warnings beside it, a progress bar on a terminal).
 """
 
 __all__ = [
@@ -17,4 +19,5 @@ __all__ = [
     "main",
     "new",
     "run",
+    "stream",
 ]

@@ -317,10 +317,12 @@ def main(argv: Sequence[str], *, note: Note | None = None) -> int:
         note(_written_by(args))
     from mjcf.io.atomic import RunOutputError
     from sim_validate.io import mujoco_warnings
+    from sim_validate.io.scratch import library_scratch
 
     mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
     try:
-        code = _dispatch(args)
+        with library_scratch(note):  # nothing of matplotlib's written under HOME
+            code = _dispatch(args)
     except RunOutputError as exc:
         _error(str(exc))
         return EXIT_OUTPUT

@@ -36,9 +36,12 @@ def _recover(notes: list[dict[str, Any]]) -> None:
     (sim_validate.runtime.recovery)."""
     from pathlib import Path
 
+    from sim_validate.io.scratch import remove_scratch
     from sim_validate.runtime import recovery
 
     for n in notes:
+        if isinstance(n.get("scratch"), str):
+            remove_scratch(Path(n["scratch"]))
         if isinstance(n.get("out"), str):
             recovery.recover_folder(Path(n["out"]))
         if isinstance(n.get("target"), str):
@@ -47,6 +50,7 @@ def _recover(notes: list[dict[str, Any]]) -> None:
 
 def _prepare_recovery() -> None:
     import_module("sim_validate.runtime.recovery")
+    import_module("sim_validate.io.scratch")
 
 
 def _work(note: supervisor.Note) -> int:

@@ -3,6 +3,8 @@
 
 - `lock`: One run at a time per output folder.
 - `mujoco_warnings`: MuJoCo's warnings, routed into the suite's own messages.
+- `scratch`: A command's scratch directory for what the libraries it uses cache on their own
+  (matplotlib's fonts), removed when the command ends.
 - `supervisor`: The command's process design: a small supervisor owns the signals and the clean-
   up, and the work runs in a child process.
 """
@@ -10,5 +12,6 @@
 __all__ = [
     "lock",
     "mujoco_warnings",
+    "scratch",
     "supervisor",
 ]

@@ -3,6 +3,8 @@ the output folder and its summary, the clean-up after a kill, and the budget che
 before anything is allocated.
 
 - `budget`: The work a request asks for, bounded before anything is allocated.
+- `events`: What a run tells its caller as it goes (each model as it is judged, with MuJoCo's
+  warnings), so that a command can stream its table.
 - `folder`: The output-folder rule: `summary.json` describes exactly the suite's files in its
   folder.
 - `outputs`: Writing a run's recordings and plots beside the simulation, on the second core.
@@ -18,6 +20,7 @@ before anything is allocated.
 
 __all__ = [
     "budget",
+    "events",
     "folder",
     "outputs",
     "recovery",
