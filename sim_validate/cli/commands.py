@@ -316,48 +316,37 @@ def main(argv: Sequence[str], *, note: Note | None = None) -> int:
     if note is not None:
         note(_written_by(args))
     from mjcf.io.atomic import RunOutputError
-    from sim_validate.io import mujoco_warnings
+    from sim_validate.io import mujoco_warnings, resources
     from sim_validate.io.scratch import library_scratch
 
-    mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
     try:
+        mujoco_warnings.capture()  # no MUJOCO_LOG.TXT, no WARNING before our own line
         with library_scratch(note):  # nothing of matplotlib's written under HOME
             code = _dispatch(args)
     except RunOutputError as exc:
-        _error(str(exc))
+        _error(f"{exc}; out of memory: {resources.HINT}" if resources.exhausted(exc) else str(exc))
         return EXIT_OUTPUT
     except SimValidateError as exc:
         _error(str(exc))
         return EXIT_USAGE
     except OSError as exc:  # not wrapped by the writers: still one line, never a traceback
+        if resources.exhausted(exc):
+            _error(resources.message(exc))
+            return EXIT_OUTPUT
         _error(f"{exc.strerror or exc}{f': {exc.filename!r}' if exc.filename else ''}")
         return EXIT_OUTPUT
     except KeyboardInterrupt:  # called in-process (a test, a script): Ctrl-C unwinds
         print("sim-validate: interrupted; outputs of finished models are intact", file=sys.stderr)
         return 128 + signal.SIGINT
     except Exception as exc:
-        if not _out_of_resources(exc):
+        if not resources.exhausted(exc):
             raise
         # The runner has put the folder right on the way out (each model complete or absent).
-        _error(f"out of memory or threads ({type(exc).__name__}: {exc}); raise the limit "
-               "(ulimit -v, ulimit -u) or ask for less (--duration, fewer models)")  # fmt: skip
+        _error(resources.message(exc))
         return EXIT_OUTPUT
     for warning in mujoco_warnings.take():
         print(bounded(f"sim-validate: MuJoCo warned: {warning}"), file=sys.stderr)
     return code
-
-
-def _out_of_resources(exc: BaseException) -> bool:
-    """A memory or thread limit reached (ulimit -v): MemoryError, "can't start new thread",
-    or MuJoCo's error from a failed allocation (a ValueError or FatalError)."""
-    if isinstance(exc, MemoryError):
-        return True
-    text = str(exc).lower()
-    return any(s in text for s in _RESOURCE_ERRORS)
-
-
-# How a failed allocation or thread start reads (Python's; MuJoCo's compile and stack).
-_RESOURCE_ERRORS = ("can't start new thread", "could not allocate memory", "out of memory")
 
 
 def _written_by(args: argparse.Namespace) -> dict[str, str]:

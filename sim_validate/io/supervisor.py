@@ -30,6 +30,8 @@ import os
 import signal
 import sys
 
+from sim_validate.io import resources
+
 TYPE_CHECKING = False  # nothing else is imported before the handlers are in place
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -93,6 +95,7 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
     code = 1
     _command_pid.append(os.getppid())
     try:
+        resources.quiet_unraisable()
         for s in _HANDLED:
             signal.signal(s, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _HANDLED)
@@ -110,8 +113,13 @@ def _work_process(work: Callable[[Note], int], lifeline: int, notes: int) -> Non
         code = work(note)
     except SystemExit as exc:
         code = _exit_code(exc)
-    except BaseException:  # a bug: its traceback, as an unsupervised Python would print it
-        traceback.print_exc()
+    except BaseException as exc:
+        if resources.exhausted(exc):  # a limit met before the command could say so itself
+            with contextlib.suppress(Exception):
+                print(f"sim-validate: error: {resources.message(exc)}", file=sys.stderr)
+            code = 3
+        else:  # a bug: its traceback, as an unsupervised Python would print it
+            traceback.print_exc()
     finally:
         flush_streams()
         os._exit(code)
