@@ -22,11 +22,17 @@ HONOURED_WITHIN = 1.0  # [s]: the README's "within a second"
 SWEEP = ("sweep", "cylinder-crank", "--n", "400", "--seed", "1")
 SWEEP_TRIALS = 10
 DOUBLE_CTRL_C_TRIALS = 20
-MODELS = ("four-bar", "slider-crank", "cylinder-crank")
+# A run far longer than the strikes' window, so that the first strike always lands while
+# it runs (a trial costs only the time to its strikes): every bundled model at an eighth of
+# the default step, 16,000 steps each at dt and as many again at dt/2, 8x the default run
+# (which takes longer than STRIKE_WINDOW on its own); the second strike lands in the
+# clean-up when the first has not ended the run yet.
+DOUBLE_CTRL_C_RUN = ("run", "--dt", "0.000125")
 # First strike: from just after Python's own start-up (a Ctrl-C before the supervisor's
 # module runs, measured up to ~0.1 s on this loaded machine, is Python's KeyboardInterrupt)
-# to the end of a run of MODELS (~1.5-2.5 s here); the second 5-50 ms later.
-STRIKE_WINDOW = (0.2, 1.2)  # [s]
+# through the imports, the first models' simulation and the output workers' start (the
+# first rows come after ~2 s idle); the second 5-50 ms later.
+STRIKE_WINDOW = (0.2, 3.0)  # [s]
 SECOND_STRIKE = (0.005, 0.05)  # [s]
 
 
@@ -83,31 +89,30 @@ def test_a_second_ctrl_c_is_handled_like_the_first(
     tmp_path: Path, check_outputs: CheckOutputs
 ) -> None:
     rng = _seed()
-    out = tmp_path / "out"
-    finished = interrupted = 0
+    out, temp = tmp_path / "out", tmp_path / "tmp"
+    temp.mkdir()
+    strikes, landed = [], 0
     for trial in range(DOUBLE_CTRL_C_TRIALS):
-        proc = popen_cli(["run", *MODELS, "--out", out, "--duration", "0.5"], cwd=tmp_path,
-                         new_session=True)  # fmt: skip
+        proc = popen_cli([*DOUBLE_CTRL_C_RUN, "--out", out], cwd=tmp_path, new_session=True,
+                         env={"TMPDIR": str(temp)})  # fmt: skip
         first, second = rng.uniform(*STRIKE_WINDOW), rng.uniform(*SECOND_STRIKE)
         time.sleep(first)
         below = descendants(proc.pid)
-        with_strikes = proc.poll() is None
-        for pause in (0.0, second):
-            time.sleep(pause)
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
+        where = f"trial {trial}: Ctrl-C at {first:.2f} s and {second * 1e3:.0f} ms later"
+        assert proc.poll() is None, f"{where}: the run ended before the first strike"
+        os.killpg(proc.pid, signal.SIGINT)
+        time.sleep(second)
+        if proc.poll() is None:  # the first one's clean-up still going: it lands there
+            os.killpg(proc.pid, signal.SIGINT)
+            landed += 1
         _, err = proc.communicate(timeout=60)
-        where = f"trial {trial}: Ctrl-C at {first:.2f} s and {second * 1e3:.0f} ms later\n{err}"
+        where += f"\n{err}"
         assert "Traceback" not in err and "Exception ignored" not in err, where
-        if not with_strikes:
-            finished += 1
-            assert proc.returncode in (0, 1), where
-        else:
-            assert proc.returncode in (130, 0, 1), where  # 0/1: it had finished its work
-            interrupted += proc.returncode == 130
+        assert proc.returncode == 130, where
         assert _all_gone(below, HONOURED_WITHIN), where
         if out.exists():
             check_outputs(out)  # no temporary file, no lock, every file complete
-    print(f"double Ctrl-C: {interrupted} of {DOUBLE_CTRL_C_TRIALS} exited 130, {finished} had "
-          "finished first")  # fmt: skip
-    assert finished < DOUBLE_CTRL_C_TRIALS // 2, "most runs ended before the strikes"
+        assert list(temp.iterdir()) == [], where  # the run's scratch directory removed
+        strikes.append(f"{first:.2f}+{second * 1e3:.0f}ms")
+    print(f"double Ctrl-C: {DOUBLE_CTRL_C_TRIALS} of {DOUBLE_CTRL_C_TRIALS} exited 130, the "
+          f"second strike landing before the end in {landed}:", " ".join(strikes))  # fmt: skip

@@ -3,6 +3,8 @@
 
 - `lock`: One run at a time per output folder.
 - `mujoco_warnings`: MuJoCo's warnings, routed into the suite's own messages.
+- `resources`: Whether an error means memory or threads ran out (`ulimit -v`), and the one line
+  that says so.
 - `scratch`: A command's scratch directory for what the libraries it uses cache on their own
   (matplotlib's fonts), removed when the command ends.
 - `supervisor`: The command's process design: a small supervisor owns the signals and the clean-
@@ -12,6 +14,7 @@
 __all__ = [
     "lock",
     "mujoco_warnings",
+    "resources",
     "scratch",
     "supervisor",
 ]
