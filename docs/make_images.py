@@ -91,6 +91,9 @@ def write_captions() -> None:
     date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     for figure, part in _made.items():
         rows[figure] = f"| `{figure}` | `--only {part}` | {date} | {where} | {versions} |"
+    for png in sorted(DOCS.rglob("*.png")):  # a figure no run of this script has recorded
+        figure = str(png.relative_to(DOCS))
+        rows.setdefault(figure, f"| `{figure}` | not recorded (made before this table) | | | |")
     FIGURES.write_text(
         "# How the figures were made\n\n"
         "Every image under `docs/` is made by `docs/make_images.py` (not part of CI): "
