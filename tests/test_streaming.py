@@ -175,3 +175,41 @@ def test_the_bar_is_drawn_on_a_terminal_and_cleared_at_the_end(
     # Cleared: the bar's last drawing is overwritten by blanks, the cursor back at column 0.
     *_, last, end = err.getvalue().split("\r")
     assert last.strip() == "" and end == ""
+
+
+@pytest.mark.slow
+def test_the_bar_appears_on_a_terminal_stderr_only(tmp_path: Path) -> None:
+    """stderr on a pseudo-terminal (of unknown size, 0 x 0, as a bare pty has), stdout a
+    pipe: the bar is drawn on the terminal and cleared at the end; the pipe gets the rows
+    and no bar."""
+    pty = pytest.importorskip("pty")
+    import os
+    import threading
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [*CLI, "run", "four-bar", "--out", "out", *FAST],
+        cwd=tmp_path, env=cli_env(tmp_path), stdout=subprocess.PIPE, stderr=slave, text=True,
+    )  # fmt: skip
+    os.close(slave)
+    seen = bytearray()
+
+    def drain() -> None:  # a full pty buffer would block the run
+        try:
+            while chunk := os.read(master, 4096):
+                seen.extend(chunk)
+        except OSError:  # EIO: every writer has closed it
+            pass
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    out, _ = proc.communicate(timeout=CLI_TIMEOUT)
+    reader.join(10)
+    os.close(master)
+    terminal = seen.decode(errors="replace")
+    assert proc.returncode == 0, terminal
+    assert "four-bar" in terminal and "model/s" in terminal, terminal  # the bar, named
+    *_, last, end = terminal.split("\r")
+    assert last.strip() == "" and end.strip() == "", repr(terminal[-300:])  # cleared
+    assert "\r" not in out and "model/s" not in out
+    assert len([line for line in out.splitlines() if ROW.match(line)]) == 3, out
