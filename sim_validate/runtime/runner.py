@@ -216,7 +216,7 @@ def _validate(subject: Subject, scenario: Scenario, read: _Read, events: RunEven
     report = report_of(subject, judgement, scenario, read.found)
     report = dataclasses.replace(report, timings={"verdicts": time.perf_counter() - t})
     # The file's own warnings (from reading it) go with its first subject.
-    first = read.found.subjects.index(subject) == 0
+    first = read.found.subjects[0] is subject
     events.judged(report, [*(read.warnings if first else []), *mujoco_warnings.take()])
     return report
 
