@@ -47,7 +47,9 @@ SUPERSAMPLE = 2  # rendered this many times larger, then cropped and scaled down
 BACKGROUND = (0.96, 0.96, 0.95)  # the renders' flat sky
 MARGIN = 0.08  # around the mechanism, of its extent
 LABEL = 70  # [px] above the mechanism for its name and figures
-SETTLE = 35.0  # [s] before the screenshot: plots fill in after 15-30 s in software
+# [s] before the screenshot: plots fill in after 15-30 s in software on an idle machine;
+# at load ~10 on 2 cores, 60 s still showed rerun's welcome screen and 150 s the plots.
+SETTLE = 150.0
 
 
 FIGURES = DOCS / "figures.md"
