@@ -41,11 +41,11 @@ def order_reading(order: float) -> str:
     error, however fast it falls); below, it does not (the model's)."""
     if order >= MIN_CONVERGENCE_ORDER:
         return (
-            f"shrinks the error by 2^-{order:.2f} (order {order:.2f} >= "
+            f"shrinks the error by 2^{-order:.2f} (order {order:.2f} >= "
             f"{MIN_CONVERGENCE_ORDER:g}: it shrinks with the step)"
         )
     return (
-        f"changes the error by 2^-{order:.2f} (order {order:.2f} < {MIN_CONVERGENCE_ORDER:g}: "
+        f"changes the error by 2^{-order:.2f} (order {order:.2f} < {MIN_CONVERGENCE_ORDER:g}: "
         "it does not shrink with the step)"
     )
 
