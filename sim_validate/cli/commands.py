@@ -66,6 +66,7 @@ CHECK_EXAMPLE = """examples:
 SWEEP_EXAMPLE = """examples:
   sim-validate sweep cylinder-crank --n 1000 --seed 1     # 1000 random designs, both cores
   sim-validate sweep slider-crank --n 50 --seed 7 --json  # summary as JSON on stdout
+  sim-validate sweep four-bar --n 100000 --executor ray --address 10.0.0.5:6379
 """
 BENCH_EXAMPLE = """examples:
   sim-validate bench                                     # cylinder-crank, 5 repeats
@@ -162,10 +163,16 @@ def _add_sweep_and_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
     )  # fmt: skip
     sweep.add_argument(
         "--executor",
-        choices=("processes", "threads"),
+        choices=("processes", "threads", "ray"),
         default="processes",
-        help="a pool of --jobs processes (default) or --jobs rollout threads in this one",
+        help="a pool of --jobs processes (default), --jobs rollout threads in this one, or "
+        "Ray tasks (pip install -e '.[ray]'; a local cluster of every CPU unless --address)",
     )
+    sweep.add_argument(
+        "--address", metavar="ADDR", default=None,
+        help="with --executor ray: the existing Ray cluster to run on (what `ray start --head` "
+        "prints, e.g. 10.0.0.5:6379)",
+    )  # fmt: skip
     sweep.add_argument("--jobs", type=integer, default=2, help="processes or threads (default 2)")
     sweep.add_argument(
         "--scale", metavar="LO:HI", default=None,

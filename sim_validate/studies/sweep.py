@@ -21,6 +21,7 @@ import multiprocessing
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -35,6 +36,7 @@ from sim_validate.harness.subject import Subject, prepare
 from sim_validate.io.supervisor import end_with_parent
 from sim_validate.runtime.budget import check_budget
 from sim_validate.studies.designs import Design, check_request, draw_designs, parse_sizes
+from sim_validate.studies.ray_cluster import WorkerDied
 from sim_validate.verdicts import pipeline
 from sim_validate.verdicts.verdict import Verdict
 
@@ -268,6 +270,9 @@ def _libc() -> Any:
     return libc
 
 
+EXECUTORS = ("processes", "threads", "ray")
+
+
 def run_sweep(
     kind: str,
     n: int,
@@ -279,16 +284,24 @@ def run_sweep(
     chunk: int = CHUNK,
     progress: Callable[[int], None] | None = None,
     sizes: tuple[float, float] | None = None,
+    address: str | None = None,
+    each: Callable[[DesignResult], None] | None = None,
 ) -> SweepSummary:
     """Draw, evaluate and reduce a sweep. `executor`: "processes" (a pool of `jobs`
-    processes, one rollout thread each) or "threads" (this process, `jobs` rollout
-    threads). `progress(k)` is called with the number of designs each chunk finished.
-    `sizes`: the designs' sizes [m] drawn log-uniformly from it (`designs.sized`)."""
+    processes, one rollout thread each), "threads" (this process, `jobs` rollout threads)
+    or "ray" (chunks as Ray tasks on the cluster at `address`, by default a local one of
+    this machine's CPUs: `sim_validate.studies.ray_cluster`; `jobs` is then the cluster's
+    CPUs). `progress(k)` is called with the number of designs each chunk finished, `each`
+    with every design's result as it arrives (in no set order). `sizes`: the designs'
+    sizes [m] drawn log-uniformly from it (`designs.sized`). A worker that dies raises
+    `WorkerDied`."""
     check_request(kind, n)
-    if executor not in ("processes", "threads"):
-        raise SweepError(f"executor must be 'processes' or 'threads', got {executor!r}")
+    if executor not in EXECUTORS:
+        raise SweepError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
     if jobs < 1:
         raise SweepError(f"--jobs must be >= 1, got {jobs}")
+    if address is not None and executor != "ray":
+        raise SweepError("--address names a Ray cluster: give it with --executor ray")
     start = time.perf_counter()
     summary = SweepSummary(kind, n, seed, scenario.to_json(), executor, jobs, sizes)
     chunks = _chunks(draw_designs(kind, n, seed, sizes=sizes), max(1, chunk))
@@ -296,18 +309,36 @@ def run_sweep(
     def take(results: list[DesignResult]) -> None:
         for r in results:
             summary.add(r)
+            if each is not None:
+                each(r)
         if progress is not None:
             progress(len(results))
 
-    if executor == "threads" or jobs == 1:
+    if executor == "ray":
+        summary.jobs = _on_ray(chunks, scenario, take, address)
+    elif executor == "threads" or jobs == 1:
         for c in chunks:
             take(_evaluate_chunk(c, scenario, jobs))
     else:
-        before = set(multiprocessing.active_children())
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_pool_worker) as pool:
-            # At most 2 chunks in flight per worker: the designs are drawn lazily and
-            # results reduced as they arrive, so memory does not grow with n.
-            pending: set[Future[list[DesignResult]]] = set()
+        _on_pool(chunks, scenario, take, jobs, lambda: summary.done)
+    summary.wall = time.perf_counter() - start
+    return summary
+
+
+def _on_pool(
+    chunks: Iterator[list[Design]],
+    scenario: Scenario,
+    take: Callable[[list[DesignResult]], None],
+    jobs: int,
+    done: Callable[[], int],
+) -> None:
+    """The chunks on a pool of `jobs` processes (one rollout thread each)."""
+    before = set(multiprocessing.active_children())
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_pool_worker) as pool:
+        # At most 2 chunks in flight per worker: the designs are drawn lazily and
+        # results reduced as they arrive, so memory does not grow with n.
+        pending: set[Future[list[DesignResult]]] = set()
+        try:
             try:
                 for c in chunks:
                     pending.add(pool.submit(_evaluate_chunk, c, scenario, 1))
@@ -317,15 +348,56 @@ def run_sweep(
                             take(f.result())
                 for f in pending:
                     take(f.result())
-            except BaseException:
-                # An interrupt does not wait for the chunks in flight (~0.2-1 s each): a
-                # sweep writes nothing, so its workers can simply end.
-                for proc in set(multiprocessing.active_children()) - before:
-                    proc.kill()
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-    summary.wall = time.perf_counter() - start
-    return summary
+            except BrokenProcessPool:
+                raise WorkerDied(
+                    f"a sweep worker process died after {done()} designs were judged (killed "
+                    "by a signal, out of memory, or a crash); the designs depend on the seed "
+                    "only: run the sweep again, with fewer --jobs if memory ran out"
+                ) from None
+        except BaseException:
+            # An interrupt does not wait for the chunks in flight (~0.2-1 s each): a
+            # sweep writes nothing, so its workers can simply end.
+            for proc in set(multiprocessing.active_children()) - before:
+                proc.kill()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _on_ray(
+    chunks: Iterator[list[Design]],
+    scenario: Scenario,
+    take: Callable[[list[DesignResult]], None],
+    address: str | None,
+) -> int:
+    """The chunks as Ray tasks (sim_validate.studies.ray_cluster); returns the cluster's
+    CPUs. As on the pool, at most 2 chunks in flight per CPU."""
+    from sim_validate.studies import ray_cluster
+
+    with ray_cluster.connected(address) as cluster:
+        engine = mujoco.__version__
+        ray_cluster.map_chunks(
+            cluster, _evaluate_remote_chunk, chunks, (scenario, engine), take,
+            in_flight=2 * cluster.cpus,
+        )  # fmt: skip
+        return cluster.cpus
+
+
+def _evaluate_remote_chunk(
+    designs: Sequence[Design], scenario: Scenario, engine: str
+) -> list[DesignResult]:
+    """`_evaluate_chunk` in a Ray worker (a fresh process, perhaps on another machine):
+    MuJoCo quiet (its default handler writes MUJOCO_LOG.TXT into the worker's directory),
+    and SweepError when the worker's MuJoCo is not the driver's (results differ between
+    versions: a cluster must run one engine)."""
+    if mujoco.__version__ != engine:
+        import socket
+
+        raise SweepError(
+            f"a Ray worker on {socket.gethostname()} has mujoco {mujoco.__version__}, this "
+            f"sweep {engine}; install the same sim-validate environment on every node"
+        )
+    quiet_mujoco()
+    return _evaluate_chunk(designs, scenario, 1)
 
 
 def _ignore(message: str) -> None:
@@ -377,16 +449,27 @@ def summary_text(summary: SweepSummary) -> str:
 def command(args: Any) -> int:
     """`sim-validate sweep`: exit 0 every design passed, 1 one failed (all drawn designs are
     correct by construction), 2 bad usage (raised as SimValidateError, turned into exit 2
-    by the CLI)."""
+    by the CLI), 3 a worker died (one line: nothing was judged wrong, the sweep could not
+    finish)."""
+    import os
     import sys
 
+    from sim_validate.cli.exit_codes import EXIT_OUTPUT
     from sim_validate.runtime.summary import to_json_text
+    from sim_validate.studies import ray_cluster
 
     scenario = Scenario(duration=args.duration, timestep=args.dt)
     check_request(args.kind, args.n)
     sizes = parse_sizes(args.scale) if args.scale is not None else None
-    pool = args.jobs if args.executor == "processes" and args.jobs > 1 else 0
-    check_budget(scenario, held=max(1, args.jobs) * CHUNK, what="design", processes=pool)
+    address = getattr(args, "address", None)
+    if args.executor == "ray":
+        ray_cluster.import_ray()  # exit 2 naming the extra, before anything starts
+        # Each worker of a local cluster holds its chunk; a remote cluster's are elsewhere.
+        workers = (os.cpu_count() or 1) if address is None else 0
+    else:
+        workers = args.jobs if args.executor == "processes" and args.jobs > 1 else 0
+    held = max(1, workers if args.executor == "ray" else args.jobs) * CHUNK
+    check_budget(scenario, held=held, what="design", processes=workers)
     quiet_mujoco()
     bar: Any = None
     if not args.json and sys.stdout.isatty() and sys.stderr.isatty():
@@ -403,7 +486,11 @@ def command(args: Any) -> int:
             jobs=args.jobs,
             progress=bar.update if bar is not None else None,
             sizes=sizes,
+            address=address,
         )
+    except WorkerDied as exc:
+        print(f"sim-validate: error: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT
     finally:
         if bar is not None:
             bar.close()
