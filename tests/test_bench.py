@@ -40,6 +40,19 @@ def test_bench_json_keys(capsys: pytest.CaptureFixture[str]) -> None:
         "sweep_to_every_core",
     }
     assert doc["every_core_steps_per_second"] > 0
+    assert doc["sweep"]["steps_per_second"] > 0
+    # Every ratio of the targets, with its target (the plot's has none).
+    ratios = doc["ratios"]
+    assert set(ratios) == {
+        "harness / rollout",
+        "harness+recording / rollout",
+        "harness+recording+plot / rollout",
+        f"sweep / mj_step x {os.cpu_count() or 1} cores",
+    }
+    assert ratios["harness / rollout"]["target"] == doc["targets"]["harness_to_rollout"]
+    assert ratios["harness+recording+plot / rollout"]["target"] is None
+    for r in ratios.values():
+        assert r["min"] > 0 and r["met"] in (True, False, None)
 
 
 def test_bench_table(capsys: pytest.CaptureFixture[str]) -> None:
@@ -48,6 +61,7 @@ def test_bench_table(capsys: pytest.CaptureFixture[str]) -> None:
     for name in NAMES:
         assert name in out
     assert "us per value" in out
+    assert "<= 1.15" in out and "<= 1.5" in out and ">= 0.8" in out  # each ratio's target
 
 
 @pytest.mark.parametrize(

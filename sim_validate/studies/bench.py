@@ -15,7 +15,13 @@ scenario at dt and at dt / 2, nstep steps in all), each repeated R times, min an
 - `harness+recording`: the same, then the rerun recording (.rrd) written to a temp dir;
 - `harness+recording+plot`: the same, then the PNG as well;
 - `analytic J`: the chain's closed-form Jacobian, per point, over 100,000 points;
-- logging: seconds the recorder spent sending columns per value it logged.
+- logging: seconds the recorder spent sending columns per value it logged;
+- `sweep`: `sim-validate sweep` of the model's kind (SWEEP_DESIGNS designs, a pool of one
+  process per core, pool start and model building included): its simulated steps per wall
+  second over the every-core `mj_step` row's.
+
+Every ratio is printed with the ceiling it is compared against (`RATIOS`), measured in
+this one run: on a shared machine figures taken at different times do not compare.
 
 Heavy imports (rerun, matplotlib) happen in the recorder and plotter on first use; the
 first repeat of each is a warm-up and is not timed.
@@ -30,7 +36,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import mujoco.rollout
@@ -50,12 +56,40 @@ from sim_validate.verdicts.pipeline import Judgement
 # Points at which the analytic Jacobian is timed.
 JACOBIAN_POINTS = 100_000
 
-# The targets of the performance issue (ratios to raw rollout; seconds per logged value).
-TARGET_HARNESS = 1.25
+# The targets of the performance issue (issue 23): ratios to raw rollout (at most), the
+# sweep's throughput over raw mj_step on every core (at least), seconds per logged value.
+TARGET_HARNESS = 1.15
 TARGET_RECORDING = 1.5
 TARGET_LOG_SECONDS = 1e-6
-# A sweep's simulated steps per wall second, process start included, over the every-core row.
 TARGET_SWEEP = 0.8
+# Designs of the bench's sweep: ~1-2 s of both cores here (~46 ms of a worker per design),
+# long enough that the pool's start (~0.1 s) is a small part of it.
+SWEEP_DESIGNS = 48
+
+
+class Ratio(NamedTuple):
+    """One ratio of the run, and the ceiling (or floor) it is held against."""
+
+    name: str
+    min: float  # of the min times (for the sweep: best throughput over best raw)
+    median: float
+    target: float | None  # None: reported, no target
+    at_most: bool  # True: the ratio must stay <= target; False: >= target
+
+    @property
+    def met(self) -> bool | None:
+        if self.target is None:
+            return None
+        return self.min <= self.target if self.at_most else self.min >= self.target
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "min": self.min,
+            "median": self.median,
+            "target": self.target,
+            "at_most": self.at_most,
+            "met": self.met,
+        }
 
 
 @dataclass(frozen=True)
@@ -107,12 +141,41 @@ class BenchResult:
     logged_values: int
     log_seconds: tuple[float, ...]  # the recorder's own sending time, per repeat
     cores: int  # processes of the every-core row
+    sweep_steps_per_second: float  # the bench's sweep, over its whole wall time
+    sweep_designs: int
 
     @property
     def every_core_steps_per_second(self) -> float:
         """Raw mj_step throughput of the machine: steps per second over all cores."""
         t = self.timing(f"mj_step x {self.cores} cores")
         return self.cores * t.per / t.min
+
+    @property
+    def every_core_median_steps_per_second(self) -> float:
+        t = self.timing(f"mj_step x {self.cores} cores")
+        return self.cores * t.per / t.median
+
+    def ratios(self) -> tuple[Ratio, ...]:
+        """Every ratio of the issue's targets, each with its ceiling (or floor)."""
+        ref = self.timing("rollout")
+
+        def to_rollout(name: str, target: float | None) -> Ratio:
+            t = self.timing(name)
+            return Ratio(f"{name} / rollout", t.min / ref.min, t.median / ref.median, target, True)
+
+        sweep = self.sweep_steps_per_second
+        return (
+            to_rollout("harness", TARGET_HARNESS),
+            to_rollout("harness+recording", TARGET_RECORDING),
+            to_rollout("harness+recording+plot", None),
+            Ratio(
+                f"sweep / mj_step x {self.cores} cores",
+                sweep / self.every_core_steps_per_second,
+                sweep / self.every_core_median_steps_per_second,
+                TARGET_SWEEP,
+                False,
+            ),
+        )
 
     def timing(self, name: str) -> Timing:
         return next(t for t in self.timings if t.name == name)
@@ -132,6 +195,11 @@ class BenchResult:
                 for t in self.timings
             },
             "every_core_steps_per_second": self.every_core_steps_per_second,
+            "sweep": {
+                "designs": self.sweep_designs,
+                "steps_per_second": self.sweep_steps_per_second,
+            },
+            "ratios": {r.name: r.to_json() for r in self.ratios()},
             "logging": {
                 "values": self.logged_values,
                 "min_s": min(self.log_seconds),
@@ -308,7 +376,19 @@ def run_bench(name: str, *, repeat: int = 5, scenario: Scenario | None = None) -
         timed[0][0] if timed else 0,
         tuple(s for _, s in timed) or (0.0,),
         cores,
+        _sweep_steps_per_second(BUNDLED[name].kind, cores, scenario),
+        SWEEP_DESIGNS,
     )
+
+
+def _sweep_steps_per_second(kind: str, cores: int, scenario: Scenario) -> float:
+    """Simulated steps per wall second of a sweep of `kind` on a pool of `cores` processes
+    (the sweep's own figure: pool start and model building included)."""
+    from sim_validate.studies.sweep import quiet_mujoco, run_sweep
+
+    quiet_mujoco()
+    summary = run_sweep(kind, SWEEP_DESIGNS, 1, scenario=scenario, jobs=cores)
+    return summary.steps_per_second
 
 
 def _without_sensors(spec: mujoco.MjSpec, configured_model: mujoco.MjModel) -> mujoco.MjModel:
@@ -346,13 +426,15 @@ def table(result: BenchResult) -> str:
     )
     lines.append(
         f"raw mj_step on {result.cores} cores at once: "
-        f"{result.every_core_steps_per_second:,.0f} steps/s (the ceiling a sweep is measured "
-        f"against: target >= {TARGET_SWEEP:.0%} of it)"
+        f"{result.every_core_steps_per_second:,.0f} steps/s; a sweep of "
+        f"{result.sweep_designs} designs on {result.cores} processes: "
+        f"{result.sweep_steps_per_second:,.0f} steps/s (model building included)"
     )
-    lines.append(
-        f"targets: harness <= {TARGET_HARNESS}x rollout, harness+recording <= "
-        f"{TARGET_RECORDING}x rollout"
-    )
+    lines.append(f"{'ratio':<36}{'min':>8}{'median':>9}  target")
+    for r in result.ratios():
+        target = "-" if r.target is None else f"{'<=' if r.at_most else '>='} {r.target:g}"
+        met = {None: "", True: "  met", False: "  not met"}[r.met]
+        lines.append(f"{r.name:<36}{r.min:8.3f}{r.median:9.3f}  {target}{met}")
     return "\n".join(lines)
 
 

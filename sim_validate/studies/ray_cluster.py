@@ -45,9 +45,15 @@ POLL_SECONDS = 0.2
 PREFIX = "sim-validate-ray-"
 _OWNED = re.compile(re.escape(PREFIX) + r"(\d+)-")
 # The environment a local cluster is started with (each set only when the user has not):
-# no usage statistics (the machines have no network; nothing is sent or written), and no
-# wait on SIGTERM for a node drain (it would hold the stop of a sweep for seconds).
-LOCAL_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"}
+# no usage statistics (the machines have no network; nothing is sent or written); no wait
+# on SIGTERM for a node drain (it would hold the stop of a sweep for seconds); workers at
+# the pool's priority (Ray starts them at nice 15 by default: on a shared machine they then
+# yield to every other process, and the sweep ran at a fraction of the pool's speed).
+LOCAL_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0",
+    "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0",
+    "RAY_worker_niceness": "0",
+}
 
 
 class WorkerDied(SweepError):
@@ -77,8 +83,12 @@ class _Signals:
         self.before = {s: signal.getsignal(s) for s in self.HANDLED}
         self.install()
 
+    raising = False  # while the cluster starts: a signal also aborts ray.init at once
+
     def _record(self, signum: int, frame: object) -> None:
         self.received.append(signum)
+        if self.raising:
+            raise KeyboardInterrupt
 
     def install(self) -> None:
         for s, h in self.before.items():
@@ -196,6 +206,9 @@ def connected(address: str | None = None) -> Iterator[Cluster]:
 def _init(ray: Any, options: dict[str, Any], signals: _Signals) -> None:
     """ray.init, its failures in words (SweepError), a signal during it as a stop."""
     address = options["address"]
+    if address is not None:
+        _check_reachable(address)
+    signals.raising = True
     try:
         ray.init(
             **options,
@@ -212,12 +225,45 @@ def _init(ray: Any, options: dict[str, Any], signals: _Signals) -> None:
                 signals.received.append(signal.SIGTERM)
             raise KeyboardInterrupt from None
         if address is None:
+            if isinstance(exc, OSError) and "path length" in str(exc):
+                raise SweepError(
+                    f"a local Ray cluster cannot start under TMPDIR={tempfile.gettempdir()!r}: "
+                    "its socket paths would pass the 107-byte limit; set TMPDIR to a shorter "
+                    "directory (e.g. TMPDIR=/tmp)"
+                ) from None
             raise
         raise SweepError(
             f"cannot connect to the Ray cluster at {address!r} ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0] if str(exc) else ''}); start one with `ray start "
             "--head` and pass the address it prints, or leave out --address (and RAY_ADDRESS) "
             "for a local cluster"
+        ) from None
+    finally:
+        signals.raising = False
+
+
+# How long the head's port may take to answer before --address is called unreachable [s]
+# (ray.init itself retries an unreachable head for minutes, deaf to signals meanwhile).
+CONNECT_SECONDS = 5.0
+
+
+def _check_reachable(address: str) -> None:
+    """SweepError unless `address` is HOST:PORT (or ray://HOST:PORT) and its port answers."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise SweepError(
+            f"--address must be HOST:PORT of a Ray cluster's head (what `ray start --head` "
+            f"prints, e.g. 10.0.0.5:6379), got {address[:80]!r}"
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_SECONDS).close()
+    except OSError as exc:
+        raise SweepError(
+            f"no Ray cluster answers at {address!r} ({exc.strerror or exc}); start one with "
+            "`ray start --head` and pass the address it prints, or leave out --address for a "
+            "local cluster"
         ) from None
 
 
@@ -281,4 +327,5 @@ def _take_ready(
 
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip()
-    return text.splitlines()[0][:200] if text else "no message"
+    # Ray's messages go on to name log files, which lived in the removed temp directory.
+    return text.splitlines()[0].split(". ")[0][:200] if text else "no message"
