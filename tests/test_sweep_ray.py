@@ -119,13 +119,13 @@ def short_tmp() -> Iterator[Path]:
 @pytest.mark.slow
 def test_sigterm_ends_a_ray_sweep_and_its_cluster(short_tmp: Path) -> None:
     pytest.importorskip("ray")
-    home, tmp = short_tmp / "home", short_tmp / "tmp"
+    home = short_tmp / "h"
     home.mkdir()
-    tmp.mkdir()
     argv = ["sweep", "cylinder-crank", "--n", "400", "--seed", "1", "--executor", "ray"]
-    proc = popen_cli(argv, cwd=short_tmp, env={"HOME": str(home), "TMPDIR": str(tmp)})
+    proc = popen_cli(argv, cwd=short_tmp, env={"HOME": str(home), "TMPDIR": str(short_tmp)})
     # Designs are being judged once a worker runs the chunk task (ray names its process).
     wait_until(lambda: any(_runs_a_chunk(p) for p in _below(proc.pid)), proc, "a Ray task")
+    assert any(p.name.startswith(ray_cluster.PREFIX) for p in short_tmp.iterdir())
     below = _below(proc.pid)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=CLI_TIMEOUT)
@@ -135,9 +135,9 @@ def test_sigterm_ends_a_ray_sweep_and_its_cluster(short_tmp: Path) -> None:
     while any(map(alive, below)) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(map(alive, below)), "a process of the local cluster outlived the sweep"
-    assert list(tmp.iterdir()) == [], "the cluster's directory was left behind"
     assert list(home.iterdir()) == [], "ray wrote into the home directory"
-    assert sorted(p.name for p in short_tmp.iterdir()) == ["home", "tmp", "xdg"]
+    # The cluster's directory is gone; nothing else was written.
+    assert [p.name for p in short_tmp.iterdir()] == ["h"]
 
 
 def _runs_a_chunk(pid: int) -> bool:

@@ -42,7 +42,9 @@ INSTALL_HINT = "pip install -e '.[ray]'"
 POLL_SECONDS = 0.2
 # A local cluster's directory: under the temporary directory, named after the process that
 # owns it so that a later sweep can tell a dead owner's leftovers from a running sweep's.
-PREFIX = "sim-validate-ray-"
+# Short: Ray's sockets live 61 bytes below it (session_<date>_<pid>/sockets/plasma_store)
+# and a Unix socket's path may not pass 107 bytes.
+PREFIX = "sv-ray-"
 _OWNED = re.compile(re.escape(PREFIX) + r"(\d+)-")
 # The environment a local cluster is started with (each set only when the user has not):
 # no usage statistics (the machines have no network; nothing is sent or written); no wait
