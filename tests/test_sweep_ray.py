@@ -180,3 +180,15 @@ def test_a_bad_address_is_one_line(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and match in err, err
+
+
+def test_a_local_cluster_counts_in_the_memory_budget(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The cluster's own processes (~500 MB measured) are counted before anything starts:
+    under a cap the pool's sweep fits in, the local Ray sweep is refused in one line."""
+    pytest.importorskip("ray")
+    monkeypatch.setenv("SIM_VALIDATE_MEMORY_CAP_MB", "600")
+    assert main(["sweep", "cylinder-crank", "--n", "2", "--executor", "ray"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "local Ray cluster's own processes" in err, err

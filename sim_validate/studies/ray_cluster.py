@@ -58,6 +58,29 @@ LOCAL_ENV = {
 }
 
 
+# A local cluster's own processes beside its workers [bytes], counted as the memory budget
+# counts (sim_validate.runtime.budget: the sum of each process's peak resident memory):
+# gcs_server 46, raylet 29, the autoscaler monitor 82, the dashboard head 82, the log
+# monitor 80, the dashboard and runtime-env agents 79 and 82 MB, measured with ray 2.60.1;
+# 479 MB in all (311 MB proportional set size), rounded up. Its workers count as the pool's.
+SERVICES_BYTES = 500_000_000
+
+
+def check_services_memory(estimate: int, cap: int) -> None:
+    """UsageError when a sweep's estimated memory `estimate` [bytes] and a local cluster's
+    own processes pass the memory cap."""
+    from sim_validate.errors import UsageError
+    from sim_validate.runtime.budget import CAP_VARIABLE
+
+    if estimate + SERVICES_BYTES > cap:
+        raise UsageError(
+            f"a local Ray cluster's own processes (~{SERVICES_BYTES / 1e6:,.0f} MB) and the "
+            f"sweep's estimated {estimate / 1e6:,.0f} MB pass the memory cap of "
+            f"{cap / 1e6:,.0f} MB; raise it with {CAP_VARIABLE}=MB, ask for less (--duration), "
+            "or run on a cluster (--address)"
+        )
+
+
 class WorkerDied(SweepError):
     """A worker (a pool process or a Ray worker or node) died while judging designs."""
 

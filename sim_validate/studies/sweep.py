@@ -469,7 +469,9 @@ def command(args: Any) -> int:
     else:
         workers = args.jobs if args.executor == "processes" and args.jobs > 1 else 0
     held = max(1, workers if args.executor == "ray" else args.jobs) * CHUNK
-    check_budget(scenario, held=held, what="design", processes=workers)
+    budget = check_budget(scenario, held=held, what="design", processes=workers)
+    if args.executor == "ray" and address is None:
+        ray_cluster.check_services_memory(budget.memory, budget.cap)
     quiet_mujoco()
     bar: Any = None
     if not args.json and sys.stdout.isatty() and sys.stderr.isatty():
