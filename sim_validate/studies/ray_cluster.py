@@ -105,10 +105,9 @@ class _Signals:
 
     def __init__(self) -> None:
         self.received: list[int] = []
+        self.raising = False  # while the cluster starts: a signal also aborts ray.init
         self.before = {s: signal.getsignal(s) for s in self.HANDLED}
         self.install()
-
-    raising = False  # while the cluster starts: a signal also aborts ray.init at once
 
     def _record(self, signum: int, frame: object) -> None:
         self.received.append(signum)
