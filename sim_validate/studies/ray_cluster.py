@@ -99,14 +99,18 @@ def import_ray() -> Any:
 
 class _Signals:
     """SIGINT and SIGTERM recorded instead of acted on, until `restore`; a signal the
-    process ignores (nohup) stays ignored."""
+    process ignores (nohup) stays ignored. Off the main thread (where Python allows no
+    handler) nothing is changed."""
 
     HANDLED = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
+        import threading
+
         self.received: list[int] = []
         self.raising = False  # while the cluster starts: a signal also aborts ray.init
-        self.before = {s: signal.getsignal(s) for s in self.HANDLED}
+        main = threading.current_thread() is threading.main_thread()
+        self.before = {s: signal.getsignal(s) for s in self.HANDLED} if main else {}
         self.install()
 
     def _record(self, signum: int, frame: object) -> None:
