@@ -4,6 +4,8 @@
 - `bench`: The side-by-side benchmark: what the harness costs next to the engine it validates.
 - `designs`: What a design of a sweep is, and how designs are drawn: pure data from a seeded
   RNG.
+- `ray_cluster`: Sweeps on Ray: chunks of designs as Ray tasks, on a local cluster or an
+  existing one (the optional `ray` extra).
 - `sweep`: Design sweeps: N random designs of one chain kind, each built, simulated and judged.
 """
 
@@ -11,5 +13,6 @@ __all__ = [
     "baseline",
     "bench",
     "designs",
+    "ray_cluster",
     "sweep",
 ]

@@ -3,8 +3,9 @@
 A design is pure data (`sim_validate.studies.designs.Design`: kind, parameters, branch, stroke,
 initial input, drawn from a seeded RNG over `designs.RANGES`); `evaluate_designs` is a pure
 top-level function from a list of designs to a list of per-design scalars
-(`DesignResult`), so any executor that can pickle a dataclass (a process pool here; Ray
-or Dask across machines) can map it over chunks of designs. Results are reduced as they
+(`DesignResult`), so any executor that can pickle a dataclass can map it over chunks of
+designs: a process pool, this process's threads, or Ray tasks on one machine or many
+(`sim_validate.studies.ray_cluster`). Results are reduced as they
 arrive (`SweepSummary`): memory does not grow with N.
 
 Every design is prepared and judged as a model file is (`sim_validate.harness.subject.prepare`,
