@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import CLI_TIMEOUT, alive, children, popen_cli, wait_until
+from conftest import CLI_TIMEOUT, RunCli, alive, children, popen_cli, wait_until
 
 from sim_validate.cli.main import main
 from sim_validate.errors import SweepError
@@ -140,6 +140,27 @@ def test_sigterm_ends_a_ray_sweep_and_its_cluster(short_tmp: Path) -> None:
     assert [p.name for p in short_tmp.iterdir()] == ["h"]
 
 
+@pytest.mark.slow
+def test_a_dead_ray_worker_is_one_line(short_tmp: Path) -> None:
+    """Killed in a task, a worker is not retried: one line naming the designs, exit 3, and
+    the cluster shut down as on every other way out."""
+    pytest.importorskip("ray")
+    argv = ["sweep", "cylinder-crank", "--n", "400", "--seed", "1", "--executor", "ray"]
+    proc = popen_cli(argv, cwd=short_tmp, env={"TMPDIR": str(short_tmp)})
+    wait_until(lambda: any(_runs_a_chunk(p) for p in _below(proc.pid)), proc, "a Ray task")
+    below = _below(proc.pid)
+    os.kill(next(p for p in below if _runs_a_chunk(p)), signal.SIGKILL)
+    out, err = proc.communicate(timeout=CLI_TIMEOUT)
+    assert proc.returncode == 3, err
+    assert err.count("\n") == 1 and "a Ray worker died while judging designs #" in err, err
+    assert out == ""
+    deadline = time.monotonic() + 10.0
+    while any(map(alive, below)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(map(alive, below)), "a process of the local cluster outlived the sweep"
+    assert [p.name for p in short_tmp.iterdir()] == []
+
+
 def _runs_a_chunk(pid: int) -> bool:
     try:
         return "_evaluate_remote_chunk" in Path(f"/proc/{pid}/cmdline").read_text()
@@ -172,14 +193,13 @@ def test_ray_summary_is_the_pools(local_cluster: ray_cluster.Cluster) -> None:
     ("address", "match"),
     [("127.0.0.1:1", "no Ray cluster answers at '127.0.0.1:1'"), ("nonsense", "HOST:PORT")],
 )
-def test_a_bad_address_is_one_line(
-    address: str, match: str, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_a_bad_address_is_one_line(address: str, match: str, run_cli: RunCli) -> None:
+    """In a process of its own: this module's tests share one connection, which an
+    in-process sweep would use whatever its --address."""
     pytest.importorskip("ray")
-    argv = ["sweep", "cylinder-crank", "--n", "2", "--executor", "ray", "--address", address]
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and match in err, err
+    r = run_cli("sweep", "cylinder-crank", "--n", "2", "--executor", "ray", "--address", address)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and match in r.stderr, r.stderr
 
 
 def test_a_local_cluster_counts_in_the_memory_budget(

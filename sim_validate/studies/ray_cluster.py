@@ -207,6 +207,7 @@ def connected(address: str | None = None) -> Iterator[Cluster]:
     stopped = False
     try:
         with contextlib.ExitStack() as stack:
+            stack.enter_context(_raylet_messages_dropped())
             options: dict[str, Any] = {"address": address}
             if address is None:
                 remove_stale_directories()
@@ -229,6 +230,31 @@ def connected(address: str | None = None) -> Iterator[Cluster]:
         signals.restore()  # raises the recorded signal again under its old handler
     if stopped:  # an old handler that neither raised nor ended the process
         raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _raylet_messages_dropped() -> Iterator[None]:
+    """Ray's driver prints the raylet's error messages (a worker's death, with its lease and
+    node ids) to stdout from a thread of its own, log_to_driver or not; stdout carries the
+    sweep's summary and --json, and the sweep reports a death itself (WorkerDied, one line
+    on stderr). Those messages are dropped while the cluster is connected; ray's private
+    hook is the only one (ray is pinned to the minor this was checked with, 2.60)."""
+    import ray._private.worker as driver
+
+    original = getattr(driver, "print_to_stdstream", None)
+    if original is None:
+        yield
+        return
+
+    def print_to_stdstream(data: dict[str, Any], *args: Any, **kwargs: Any) -> None:
+        if data.get("pid") != "raylet":
+            original(data, *args, **kwargs)
+
+    driver.print_to_stdstream = print_to_stdstream
+    try:
+        yield
+    finally:
+        driver.print_to_stdstream = original
 
 
 def _init(ray: Any, options: dict[str, Any], signals: _Signals) -> None:
