@@ -10,10 +10,10 @@ disconnects. `map_chunks` feeds a pure function's results back as chunks finish.
 
 Signals. `ray.init` installs its own SIGTERM handler and a blocking `ray.wait` does not
 return to Python to run one, so while the cluster is up this process's SIGINT and SIGTERM
-only record the signal; the waiting loop polls for it (every POLL_SECONDS), the cluster is
-shut down, and the signal is then raised again under the handler it had before (the
-command's work process: the default action, so it ends by that signal as a pool sweep
-does, and the supervisor reports it). A local cluster's processes are started with the
+only record the signal (during `ray.init` they also abort it); the waiting loop polls for
+it (every POLL_SECONDS), the cluster is shut down, and the signal is then raised again
+under the handler it had before (the command's work process: the default action, so it
+ends by that signal as a pool sweep does, and the supervisor reports it). A local cluster's processes are started with the
 kernel's parent-death signal (Ray's own fate sharing), so a SIGKILL of this process leaves
 none of them running; its directory, if left behind, is removed by the next Ray sweep.
 """
@@ -49,8 +49,8 @@ _OWNED = re.compile(re.escape(PREFIX) + r"(\d+)-")
 # The environment a local cluster is started with (each set only when the user has not):
 # no usage statistics (the machines have no network; nothing is sent or written); no wait
 # on SIGTERM for a node drain (it would hold the stop of a sweep for seconds); workers at
-# the pool's priority (Ray starts them at nice 15 by default: on a shared machine they then
-# yield to every other process, and the sweep ran at a fraction of the pool's speed).
+# the pool's priority (Ray starts them at nice 15, seen in `ps` here: on a shared machine
+# they would yield to every other process where the pool's workers do not).
 LOCAL_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0",
     "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0",
