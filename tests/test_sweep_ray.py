@@ -90,7 +90,7 @@ def test_stale_cluster_directories_are_removed(tmp_path: Path) -> None:
                           capture_output=True, text=True, check=True)  # fmt: skip
     stale = tmp_path / f"{ray_cluster.PREFIX}{dead.stdout.strip()}-abc"
     running = tmp_path / f"{ray_cluster.PREFIX}{os.getpid()}-def"
-    other = tmp_path / "sim-validate-ray-notes"
+    other = tmp_path / f"{ray_cluster.PREFIX}notes"  # not an owner's pid: kept
     for d in (stale, running, other):
         (d / "logs").mkdir(parents=True)
     ray_cluster.remove_stale_directories(tmp_path)
