@@ -13,9 +13,10 @@ return to Python to run one, so while the cluster is up this process's SIGINT an
 only record the signal (during `ray.init` they also abort it); the waiting loop polls for
 it (every POLL_SECONDS), the cluster is shut down, and the signal is then raised again
 under the handler it had before (the command's work process: the default action, so it
-ends by that signal as a pool sweep does, and the supervisor reports it). A local cluster's processes are started with the
-kernel's parent-death signal (Ray's own fate sharing), so a SIGKILL of this process leaves
-none of them running; its directory, if left behind, is removed by the next Ray sweep.
+ends by that signal as a pool sweep does, and the supervisor reports it). A local
+cluster's processes are started with the kernel's parent-death signal (Ray's own fate
+sharing), so a SIGKILL of this process leaves none of them running; its directory, if
+left behind, is removed by the next Ray sweep.
 """
 
 from __future__ import annotations
