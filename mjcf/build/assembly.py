@@ -85,11 +85,14 @@ class Assembly:
         self.origins[name] = origin
         return name
 
-    def hinge(self, body: str, name: str, *, role: str, coordinate: str, rel: str = "") -> None:
-        """A hinge at the body's origin; qpos0 = the analytic value (pose[coordinate] -
-        pose[rel]), so the offset is 0."""
+    def hinge(
+        self, body: str, name: str, *, role: str, coordinate: str, rel: str = "", at: str = ""
+    ) -> None:
+        """A hinge at point `at` (default: the body's origin); qpos0 = the analytic value
+        (pose[coordinate] - pose[rel]), so the offset is 0."""
         ref = self.pose[coordinate] - (self.pose[rel] if rel else 0.0)
-        self.bodies[body].add_joint(default=self.cls("hinge"), name=name, ref=ref)
+        pos = self.local(body, self.p(at)) if at else [0.0, 0.0, 0.0]
+        self.bodies[body].add_joint(default=self.cls("hinge"), name=name, ref=ref, pos=pos)
         self.joints.append(JointMap(name, role, coordinate, rel, 0.0))
 
     def slide(self, body: str, name: str, *, role: str, coordinate: str, axis: np.ndarray) -> None:

@@ -168,7 +168,15 @@ def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) 
         return gains
     spec.option.timestep = dt
     ratio = TIMESTEP / dt
-    spec.find_default("loop").equality.solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
+    solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
+    spec.find_default("loop").equality.solref = solref
+    # An element copies its class's values when it is added: the connects made before the
+    # timestep was known keep the 1 ms solref unless set too. They did, and excavators of
+    # 1-3 mm at dt = 0.16 ms ran with kappa = 0.04, beta = 0.08 per step instead of 1.5, 0.5:
+    # their closures sagged to errors of 1e-4..4e-4 (cause compliance; 6.4e-6 when scaled).
+    for eq in spec.equalities:
+        if eq.classname.name == "loop":
+            eq.solref = solref
     return _servo_gains(spec, meta, chain)
 
 

@@ -20,6 +20,19 @@ from mjcf.build.assembly import DENSITY, Assembly, density, unit
 # analytic coordinates; nothing is computed but visual extents (a barrel's length).
 
 
+# [m] The shortest capsule MuJoCo's compiler takes from a fromto: it refuses a half-length
+# below its mjEPS, absolutely ("fromto points too close"; measured with mujoco 4.0.1: 5e-7 m
+# compiles, 1e-7 m does not). A millimetre excavator's offset arm of |e| = 2e-8 m hit it
+# (sweep excavator --scale 1e-3:1e2 --seed 1, design 191); an arm that short is not drawn
+# (its mass, ~1e-5 of the cylinder's, is left out).
+MIN_FROMTO = 1e-6
+
+# [m] A site this near its body's origin is compiled into the body's frame (site_sameframe)
+# and sits at the origin: measured with mujoco 4.0.1, 5e-7 m snapped, 1e-6 m kept. That
+# design's site F, 2e-8 m from P, was measured at P (geometry failed by |e|).
+SITE_SNAP = 1e-6
+
+
 def _barrel_and_rod(stroke: tuple[float, float], radius: float) -> tuple[float, float, float]:
     """(back, front, rod) [m]: the barrel runs from `back` behind F to `front` ahead of it
     along the cylinder axis, the rod from the piston end Q `rod` back towards F, so that
@@ -79,9 +92,12 @@ def cylinder_crank(
     q_crank = a.site(crank, f"Q_{crank}", "Q")
 
     u = unit(a.pose["psi"])
-    a.body("cylinder", "world", "P")
-    a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4")
-    if np.linalg.norm(a.p("F") - a.p("P")) > 1e-9 * a.scale:
+    # MuJoCo takes a site nearer than SITE_SNAP to its body's origin to be at it: the site F
+    # goes on a body whose origin is F itself when F is that near the pivot P.
+    near = np.linalg.norm(a.p("F") - a.p("P")) < SITE_SNAP
+    a.body("cylinder", "world", "F" if near else "P")
+    a.hinge("cylinder", "cylinder_hinge", role="cylinder_pivot", coordinate="theta4", at="P")
+    if np.linalg.norm(a.p("F") - a.p("P")) > max(1e-9 * a.scale, MIN_FROMTO):
         a.capsule("cylinder", "offset_arm", a.p("P"), a.p("F"), "cylinder")
     # The drawn barrel and rod cover the stroke and are massless; the masses are those of
     # plain capsules from P to F and along the rod, carried by invisible ballast geoms
