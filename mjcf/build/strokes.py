@@ -11,6 +11,8 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
+import numpy as np
+
 from analytic.chain import Chain
 from analytic.errors import ParameterError
 
@@ -32,9 +34,32 @@ def free_intervals(chain: Chain[Any], branch: Any) -> list[tuple[float, float]]:
     return list(itertools.pairwise([lo, *inner, hi]))
 
 
+# Samples of J per interval, and the share of the largest |J| over the input range below
+# which an interval's output is still. A kite four-bar (l1 = l4, l2 = l3) has a piece where
+# the coupler folds onto the crank and the rocker stands: J is 0 to round-off (1e-16) over
+# all of it, a singularity at every input, between no two singular inputs.
+STILL_SAMPLES = 33
+STILL_SHARE = 1e-6
+
+
+def output_moves(chain: Chain[Any], branch: Any, interval: tuple[float, float]) -> bool:
+    """Whether the chain's primary output moves with the input inside `interval`: its
+    largest |J| there is above STILL_SHARE of its largest over the whole input range."""
+
+    def peak(a: float, b: float) -> float:
+        x = np.linspace(a, b, STILL_SAMPLES + 2)[1:-1]  # inside: J may be infinite at the ends
+        j = np.abs(np.asarray(chain.jacobian(x, branch=branch)[chain.output_name]))
+        return float(np.max(j[np.isfinite(j)], initial=0.0))
+
+    overall = max(peak(a, b) for a, b in free_intervals(chain, branch))
+    return peak(*interval) > STILL_SHARE * overall
+
+
 def free_interval(chain: Chain[Any], branch: Any) -> tuple[float, float]:
-    """The widest interval of the chain's input range with no singular input inside."""
-    return max(free_intervals(chain, branch), key=lambda ab: ab[1] - ab[0])
+    """The widest interval of the chain's input range with no singular input inside and
+    its output moving (`output_moves`)."""
+    moving = [ab for ab in free_intervals(chain, branch) if output_moves(chain, branch, ab)]
+    return max(moving, key=lambda ab: ab[1] - ab[0])
 
 
 def clamp_rotary(chain: Chain[Any], stroke: tuple[float, float]) -> tuple[float, float]:

@@ -146,7 +146,7 @@ def controls(
     k = float(model.actuator_gainprm[aid, 0])
     b0, b1, b2 = (float(v) for v in model.actuator_biasprm[aid, :3])
     ctrl = np.zeros((len(plan.x), model.nu))
-    held = np.interp(plan.x, *plan.load) / gear if plan.load is not None else 0.0 * plan.x
+    held = held_force(plan, joint.sign, float(model.opt.timestep)) / gear
     ctrl[:, aid] = (-b1 * length - b2 * rate - b0 + held) / k
     if drive.velocity:
         vid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.replaces)
@@ -155,6 +155,29 @@ def controls(
         v_b0, _, v_b2 = (float(v) for v in model.actuator_biasprm[vid, :3])
         ctrl[:, vid] = (-v_b2 * v_gear * joint.sign * plan.xdot - v_b0) / v_k
     return ctrl
+
+
+def held_force(plan: Plan, sign: float, dt: float) -> FloatArray:
+    """The generalized force on the input joint that carries the mechanism along the plan,
+    shape (nstep,): with one degree of freedom, Lagrange's equation along it,
+
+        F = sign (m(x) x'' + 1/2 m'(x) x'^2) + F_static(x)
+
+    (m the effective inertia and F_static gravity and springs, both in the joint's own
+    coordinate qpos = sign (x - offset); `plan.load`); zero without a load. The servo then
+    only corrects: with the static part alone, the hand-written excavator's boom (2e5 kg
+    effective on its rod; the harness servo held to 0.6 Hz by the rod's own 81 kg) lagged
+    and overshot its plan by 0.058 of the excursion."""
+    if plan.load is None:
+        return np.zeros_like(plan.x)
+    grid, load, inertia = plan.load
+    static = np.interp(plan.x, grid, load)
+    if len(grid) < 2:
+        return static
+    xddot = np.gradient(plan.xdot, dt) if len(plan.xdot) > 1 else np.zeros_like(plan.xdot)
+    m = np.interp(plan.x, grid, inertia)
+    dm = np.interp(plan.x, grid, np.gradient(inertia, grid))
+    return np.asarray(sign * (m * xddot + 0.5 * dm * plan.xdot**2) + static, dtype=np.float64)
 
 
 # Share of a velocity servo's ctrlrange the plan may use (the rest is the servo's own
@@ -183,15 +206,16 @@ HOLD_POINTS = 17
 
 def holding_load(
     model: mujoco.MjModel, meta: ModelMetadata, chain: Chain[Any], plan: Plan
-) -> tuple[FloatArray, FloatArray]:
-    """The static load on the input at HOLD_POINTS analytic poses over the plan's span:
-    (inputs, loads), to interpolate (`mjcf.build.servo.static_load`). Near a dead centre it grows
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The static load and the effective inertia on the input at HOLD_POINTS analytic poses
+    over the plan's span: (inputs, loads, inertias), to interpolate (`held_force`,
+    `mjcf.build.servo.static_load`). Near a dead centre it grows
     without bound (the crank's weight held through a vanishing lever): without it the servo
     sagged a crank 16 mm past its plan, over the dead centre (sweep cylinder-crank, seed 2,
     design 0)."""
     lo, hi = plan.span
     grid = np.linspace(lo, hi, HOLD_POINTS) if hi > lo else np.array([lo])
-    return grid, static_load(model, meta, chain, grid)[0]
+    return (grid, *static_load(model, meta, chain, grid))
 
 
 def ctrl_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, plan: Plan) -> str:
@@ -227,7 +251,7 @@ def load_shortfall(model: mujoco.MjModel, meta: ModelMetadata, drive: Drive, pla
     if drive.mode != POSITION or plan.load is None:
         return ""
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
-    inputs, load = plan.load
+    inputs, load, _ = plan.load
     kp = -float(model.actuator_biasprm[aid, 1]) * float(model.actuator_gear[aid, 0]) ** 2
     stiffness = float(np.max(np.abs(np.gradient(load, inputs)))) if len(inputs) > 1 else 0.0
     head = f"actuator {drive.actuator!r} cannot hold the mechanism's load (gravity, springs)"

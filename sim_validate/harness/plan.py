@@ -101,11 +101,13 @@ class Plan:
     duration: float = 0.0  # [s] of the run: the scenario's, or stretched (MAX_STRETCH)
     # [s] the scenario duration that would keep the whole excursion within both bounds
     full_duration: float = 0.0
-    # The motion as solved, on PLAN_POINTS times (time, x, xdot, output), and the static
-    # load along it (input grid, load; sim_validate.harness.drive.holding_forces): reused by a plan
-    # `like` this one at another timestep.
+    # The motion as solved, on PLAN_POINTS times (time, x, xdot, output), and the load along
+    # it (input grid, static load, effective inertia; sim_validate.harness.drive.holding_load):
+    # reused by a plan `like` this one at another timestep.
     solved: tuple[FloatArray, ...] = field(default=(), repr=False, compare=False)
-    load: tuple[FloatArray, FloatArray] | None = field(default=None, repr=False, compare=False)
+    load: tuple[FloatArray, FloatArray, FloatArray] | None = field(
+        default=None, repr=False, compare=False
+    )
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -6,10 +6,12 @@ planned per model by `sim_validate.harness.plan`, so nothing is decided per step
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from sim_validate.errors import ScenarioError
@@ -75,6 +77,19 @@ class Scenario:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def free_of_contacts(model: mujoco.MjModel) -> mujoco.MjModel:
+    """`model` with contacts disabled (itself when they are; else a copy): a scenario judges
+    the chain's own motion, free of what it touches. The hand-written excavator's boom,
+    lowered over its stroke with the arm and bucket held, put its bucket on the floor and
+    its boom cylinder on the tracks, and stopped 0.04 rad short of the plan: the model's
+    surroundings, not its chain."""
+    if model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT:
+        return model
+    m = copy.copy(model)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return m
 
 
 def check_stroke(scenario: Scenario, x0: float, stroke: tuple[float, float], unit: str) -> None:

@@ -26,7 +26,7 @@ from mjcf.metadata import JointMap, ModelMetadata
 from sim_validate.harness.compare import SETTLE_TIME, joint_columns, pair, pairing_rule
 from sim_validate.harness.instrument import Instrumented, instrument
 from sim_validate.harness.plan import rate_bound
-from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.scenario import Scenario, free_of_contacts
 from sim_validate.harness.simulate import Trajectory, configured, simulate_batch
 from sim_validate.harness.subject import Subject
 from sim_validate.harness.trace import BoolArray, FloatArray, RateTrace, Trace, true_runs
@@ -196,7 +196,9 @@ def crank_run(subject: Subject, scenario: Scenario) -> CrankRun:
     crank, slide = meta.joint_for(chain.output_name), meta.joint(meta.input_joint)
     driven, load = crank_driven(subject.spec.copy(), meta, chain, timestep=scenario.dt)
     instrumented = instrument(driven)
-    model = configured(instrumented.model, timestep=scenario.dt, gravity=scenario.gravity)
+    model = configured(
+        free_of_contacts(instrumented.model), timestep=scenario.dt, gravity=scenario.gravity
+    )
     theta0 = float(chain.theta2(meta.initial_input, branch=meta.branch))
     dead = meta.branch * math.pi
     scenario = crank_scenario(scenario, model, 2 * (dead - theta0))

@@ -36,7 +36,7 @@ from sim_validate.harness.drive import (
     load_shortfall,
 )
 from sim_validate.harness.plan import MAX_STRETCH, Plan, plan_drive
-from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.scenario import Scenario, free_of_contacts
 from sim_validate.harness.simulate import DIVERGED_QVEL, Trajectory, configured
 from sim_validate.harness.subject import Subject
 from sim_validate.harness.trace import FloatArray, Trace
@@ -90,7 +90,9 @@ def stroke_controls(
 ) -> tuple[mujoco.MjModel, FloatArray, Plan]:
     """The subject's model configured for `scenario` (resolved), its planned drive (`like`
     that plan's motion, when given) and the controls that follow it."""
-    model = configured(subject.model, timestep=scenario.dt, gravity=scenario.gravity)
+    model = configured(
+        free_of_contacts(subject.model), timestep=scenario.dt, gravity=scenario.gravity
+    )
     limit = input_rate_limit(model, subject.meta, subject.drive)
     plan = plan_drive(
         model, subject.meta, subject.chain, scenario, input_rate_limit=limit, like=like
