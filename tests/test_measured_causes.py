@@ -127,16 +127,16 @@ def test_a_load_its_servo_cannot_hold_is_named(tmp_path: Path) -> None:
 
 
 def test_an_output_off_its_plan_fails_tracking(tmp_path: Path) -> None:
-    """A servo 1e4 times softer than the builder's, without gravity (no load to hold): it
-    lags the plan by much of the excursion, and the verdict does not judge that motion as
-    if it were the planned one."""
+    """A servo whose force is clamped to 0.2 N m, without gravity: the drive feeds it the
+    force the planned motion needs (inertia and load), the clamp cuts it, and the crank
+    swings past its plan (1.4 of the excursion, measured); the verdict does not judge that
+    motion as if it were the planned one. (A servo 1e4 times too soft no longer lags: the
+    fed force moves the chain; its clamped ctrlrange fails coverage.)"""
 
     def soft(spec: mujoco.MjSpec) -> None:
         act = spec.actuator("crank_motor")
-        gain, bias = act.gainprm.copy(), act.biasprm.copy()
-        gain[0] *= 1e-4
-        bias[1:3] *= 1e-4
-        act.gainprm, act.biasprm = gain, bias
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-0.2, 0.2]
 
     path = _altered(tmp_path, "four-bar", soft, "soft")
     dyn = validate_model(path, scenario=Scenario(gravity=False)).verdicts["dynamics"]

@@ -33,13 +33,37 @@ from mjcf.model.kind_measures import Plane
 from mjcf.model.loader import LoadedModel
 from mjcf.recognition.tree import Cycle, loop_path
 
-# Geometry agreement [m] (and [rad] for angles): measured link lengths vs declared ones,
-# and the loop residual at analytic poses over the stroke. Correct models (builder output,
-# full-precision XML): <= 7e-16 m residual and <= 2e-16 m length mismatch, round-off of sums
-# of a few lengths of order 1 m. Faults to catch: a link 1 % too long is >= 2e-3 m on the
-# bundled models. 1e-9 m leaves six decades below the fault and accepts hand-written models
-# whose numbers carry ten significant digits.
+# Geometry agreement, relative to the chain's size (its longest length, `chain_size`): a
+# length or a residual [m] within GEOMETRY_TOL * size, an angle [rad] or an axis's sine
+# within GEOMETRY_TOL. Correct chains (the bundled models of every kind scaled to 1 mm, 1 m
+# and 100 m by sim_validate.studies.designs.sized): closure residual over the stroke
+# 3.7e-16 .. 9.0e-16 of the size, length mismatch <= 2.8e-16 of it: the round-off of the
+# positions MuJoCo computes, which scales with the size. A pivot moved by 1e-6 of the size
+# must fail at every size (tests/test_geometry_scale.py); 1e-9 sits three decades below
+# that and six above the round-off, and equals the absolute 1e-9 m it replaces on a chain
+# of 1 m.
 GEOMETRY_TOL = 1e-9
+
+# The floor under GEOMETRY_TOL * size: MuJoCo's positions carry round-off of a few ulps of
+# their distance from the world origin (here 2-4 ulps of the size, the chains sitting at
+# the origin), so a small chain far out (a millimetre gripper on a 10 km site) is held to
+# POSITION_ULPS ulps of its reach instead.
+POSITION_ULPS = 64
+
+
+def chain_size(metadata: ModelMetadata) -> float:
+    """The chain's size [m]: its longest length parameter."""
+    lengths = [abs(v) for k, v in metadata.parameters.items() if metadata.units.get(k) == "m"]
+    return max(lengths, default=1.0)
+
+
+def length_tolerance(
+    metadata: ModelMetadata, reach: float = 0.0, *, tol: float = GEOMETRY_TOL
+) -> float:
+    """[m] the geometry tolerance on lengths and residuals of `metadata`'s chain: `tol` of
+    its size, at least POSITION_ULPS ulps of `reach` (its points' largest distance from the
+    world origin [m])."""
+    return max(tol * chain_size(metadata), POSITION_ULPS * float(np.finfo(float).eps) * reach)
 
 
 @dataclass(frozen=True)
@@ -55,6 +79,7 @@ class MeasuredGeometry:
     axis_tilt: float  # largest sine of a hinge axis off the normal, or a slide off the plane
     input_unit: str  # unit of initial_input: "m" or "rad"
     points: dict[str, FloatArray]  # measured points in the chain's frame, shape (2,) [m]
+    reach: float = 0.0  # largest distance of the chain's sites from the world origin [m]
 
 
 class Mismatch(NamedTuple):
@@ -163,16 +188,20 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     params, x0, origin, ground = found.parameters, found.initial_input, found.origin, found.angle
     c, s = math.cos(-ground), math.sin(-ground)
     points = {}
+    reach = 0.0
     for point, site in md.sites.items():
         sid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site))
+        reach = max(reach, float(np.linalg.norm(data.site_xpos[sid])))
         v = plane.p(data.site_xpos[sid]) - origin
         points[point] = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
     declared = md.parameters
+    length_tol = length_tolerance(md, reach)
     same = set(params) == set(declared) and all(
-        abs(params[k] - declared[k]) <= GEOMETRY_TOL for k in params
+        abs(params[k] - declared[k]) <= (length_tol if md.units.get(k) == "m" else GEOMETRY_TOL)
+        for k in params
     )
     try:
-        # The declared chain where the model measures as it (to GEOMETRY_TOL): the same
+        # The declared chain where the model measures as it (to the geometry tolerance): the same
         # branch answer, and no second construction of a series chain (~30 ms each).
         chain = make_chain(md.kind, declared if same else params)
     except SimValidateError as exc:
@@ -198,37 +227,44 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
         axis_tilt=tilt,
         input_unit=chain.input_unit,
         points=points,
+        reach=reach,
     )
 
 
 def compare_geometry(
     metadata: ModelMetadata, measured: MeasuredGeometry, *, tol: float = GEOMETRY_TOL
 ) -> list[Mismatch]:
-    """Every disagreement beyond `tol` ([m] for lengths, [rad] for angles) between the
-    metadata and the measured model: each parameter, the initial input, the branch, and
-    the model's own consistency (loop residual, points off the branch, off the plane)."""
+    """Every disagreement between the metadata and the measured model beyond `tol`, relative
+    (lengths and residuals [m] beyond `length_tolerance`, angles [rad] and the axes' sines
+    beyond `tol`): each parameter, the initial input, the branch, and the model's own
+    consistency (loop residual, points off the branch, axes off the plane)."""
+    length_tol = length_tolerance(metadata, measured.reach, tol=tol)
+
+    def allowed(unit: str) -> float:
+        return length_tol if unit == "m" else tol
+
     out: list[Mismatch] = []
     for name, declared in metadata.parameters.items():
         unit = metadata.units.get(name, "m")
         got = measured.parameters.get(name, math.nan)
         diff = wrap(got - declared) if unit == "rad" else got - declared
-        if not abs(diff) <= tol:
+        if not abs(diff) <= allowed(unit):
             out.append(Mismatch(name, float(declared), float(got), unit))
     x_unit = measured.input_unit
     dx = measured.initial_input - metadata.initial_input
-    if not abs(wrap(dx) if x_unit == "rad" else dx) <= tol:
+    if not abs(wrap(dx) if x_unit == "rad" else dx) <= allowed(x_unit):
         out.append(
             Mismatch("initial_input", metadata.initial_input, measured.initial_input, x_unit)
         )
     if measured.branch != metadata.branch:
         out.append(Mismatch("branch", metadata.branch, measured.branch, ""))
-    for name, value in (
-        ("loop_residual", measured.loop_residual),
-        ("branch_error", measured.branch_error),
-        ("axis_tilt", measured.axis_tilt),
+    for name, value, unit in (
+        ("loop_residual", measured.loop_residual, "m"),
+        ("branch_error", measured.branch_error, "m"),
+        ("axis_tilt", measured.axis_tilt, ""),
     ):
-        if not value <= tol:
-            out.append(Mismatch(name, 0.0, float(value), "" if name == "axis_tilt" else "m"))
+        if not value <= allowed(unit):
+            out.append(Mismatch(name, 0.0, float(value), unit))
     return out
 
 

@@ -1,10 +1,12 @@
 """The geometry verdict: is the model the mechanism its metadata declares?
 
-Two questions, both in metres: do the link lengths and the offset measured from the
-compiled model (sites and joint anchors at its initial pose) match the declared
-parameters, and does the model's loop close at the analytic poses sampled over the
-stroke? The branch the model is assembled on is measured too: a model built on the other
-branch closes its loop everywhere and has the right lengths, but runs the mirror motion.
+Two questions, in metres held to GEOMETRY_TOL of the chain's size (its longest length:
+`mjcf.model.measure.length_tolerance`, so a chain of 1 mm and one of 100 m are judged
+alike): do the link lengths and the offset measured from the compiled model (sites and
+joint anchors at its initial pose) match the declared parameters, and does the model's
+loop close at the analytic poses sampled over the stroke? The branch the model is
+assembled on is measured too: a model built on the other branch closes its loop
+everywhere and has the right lengths, but runs the mirror motion.
 """
 
 from __future__ import annotations
@@ -14,7 +16,14 @@ import math
 import mujoco
 import numpy as np
 
-from mjcf.model.measure import Mismatch, compare_geometry, measure_geometry, pose_qpos
+from mjcf.model.measure import (
+    Mismatch,
+    chain_size,
+    compare_geometry,
+    length_tolerance,
+    measure_geometry,
+    pose_qpos,
+)
 from sim_validate.harness.singular import sample_inputs
 from sim_validate.harness.subject import Subject
 from sim_validate.verdicts.verdict import GEOMETRY_TOL, Verdict
@@ -43,7 +52,7 @@ def closure_residuals(subject: Subject) -> tuple[float, int]:
     return worst, len(qpos)
 
 
-def _finding(m: Mismatch) -> str:
+def _finding(m: Mismatch, length_tol: float) -> str:
     if m.parameter == "branch":
         return (
             f"the model is assembled on branch {m.measured} but its metadata declares branch "
@@ -56,9 +65,10 @@ def _finding(m: Mismatch) -> str:
         "off_plane",
         "axis_tilt",
     ):
+        allowed = f"{length_tol:.3g} m" if m.unit == "m" else f"{GEOMETRY_TOL:g}"
         return (
             f"{m.parameter} is {m.measured:.3g} {m.unit} at the initial pose (tolerance "
-            f"{GEOMETRY_TOL:g}): the model is not the planar chain it declares there"
+            f"{allowed}): the model is not the planar chain it declares there"
         )
     return (
         f"{m.parameter}: declared {m.declared:.9g} {m.unit}, the model has {m.measured:.9g} "
@@ -72,16 +82,18 @@ def geometry_verdict(subject: Subject) -> Verdict:
     meta = subject.meta
     measured = measure_geometry(subject.loaded)
     mismatches = compare_geometry(meta, measured, tol=GEOMETRY_TOL)
-    findings = [_finding(m) for m in mismatches]
+    tol = length_tolerance(meta, measured.reach)
+    findings = [_finding(m, tol) for m in mismatches]
     closure, poses = closure_residuals(subject)
-    if closure > GEOMETRY_TOL:
+    if not closure <= tol:
         findings.append(
             f"the loop does not close at analytic poses over the stroke: residual up to "
-            f"{closure:.3g} m (tolerance {GEOMETRY_TOL:g} m); the model's links are not the "
-            "declared chain's"
+            f"{closure:.3g} m (tolerance {tol:.3g} m, {GEOMETRY_TOL:g} of the chain's size); "
+            "the model's links are not the declared chain's"
         )
+    size = chain_size(meta)  # an angle's error moves the chain's points by about size times it
     numeric = [
-        abs(float(m.measured) - float(m.declared))
+        abs(float(m.measured) - float(m.declared)) * (1.0 if m.unit == "m" else size)
         for m in mismatches
         if m.parameter != "branch" and math.isfinite(float(m.measured))
     ]
@@ -93,7 +105,7 @@ def geometry_verdict(subject: Subject) -> Verdict:
         "geometry",
         not findings,
         error,
-        GEOMETRY_TOL,
+        tol,
         "m",
         tuple(findings),
         {

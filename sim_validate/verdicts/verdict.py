@@ -12,8 +12,9 @@ from typing import Any
 
 from mjcf.model import measure
 
-# Geometry [m]: defined with the measurement it applies to (mjcf.model.measure), where the
-# figures behind it are.
+# Geometry, relative to the chain's size (lengths [m] within GEOMETRY_TOL of its longest
+# length, angles within GEOMETRY_TOL [rad]): defined with the measurement it applies to
+# (mjcf.model.measure), where the figures behind it are.
 GEOMETRY_TOL = measure.GEOMETRY_TOL
 
 # Kinematics (relative to the largest |J| over the samples): null vector of the equality
