@@ -1,0 +1,63 @@
+"""The geometry verdict judges a chain against its own size: correct builder models of every
+kind pass at 1 mm, 1 m and 100 m, and a pivot moved by 1e-6 of the size fails at each."""
+
+from __future__ import annotations
+
+import mujoco
+import pytest
+
+from mjcf.build.builder import build_spec
+from mjcf.bundled import BUNDLED
+from mjcf.kinds import KINDS
+from mjcf.model.measure import GEOMETRY_TOL
+from sim_validate.harness.scenario import Scenario
+from sim_validate.harness.subject import prepare
+from sim_validate.studies.designs import Design, sized
+from sim_validate.verdicts.geometry import geometry_verdict
+
+SIZES = (1e-3, 1.0, 100.0)  # [m] the chain's longest length
+# A pivot moved by this share of the size: the fault every size must catch.
+PIVOT_SHIFT = 1e-6
+# Correct models' closure residual over the stroke, relative to the size: measured
+# 3.7e-16 .. 9.0e-16 (every kind at SIZES); a hundred times that leaves room for another CPU.
+ROUND_OFF = 1e-13
+
+
+def _spec(name: str, size: float) -> mujoco.MjSpec:
+    b = BUNDLED[name]
+    d = sized(
+        Design(b.kind, 0, tuple(b.parameters.items()), b.branch, b.stroke, b.initial_input), size
+    )
+    return build_spec(
+        KINDS[d.kind].make(d.parameter_dict()),
+        branch=d.branch,
+        initial_input=d.initial_input,
+        stroke=d.stroke,
+        name=name,
+    ).spec
+
+
+CASES = [pytest.param(n, s, id=f"{n}-{s:g}m") for n in BUNDLED for s in SIZES]
+
+
+@pytest.mark.parametrize(("name", "size"), CASES)
+def test_a_correct_chain_passes_at_its_own_size(name: str, size: float) -> None:
+    subject = prepare(_spec(name, size), name=name, where=name, scenario=Scenario())
+    v = geometry_verdict(subject)
+    assert v.passed, v.findings
+    assert v.tolerance == pytest.approx(GEOMETRY_TOL * size)
+    assert v.details["closure_residual"] <= ROUND_OFF * size
+
+
+@pytest.mark.parametrize(("name", "size"), CASES)
+def test_a_pivot_moved_by_a_millionth_of_the_size_fails_at_every_size(
+    name: str, size: float
+) -> None:
+    spec = _spec(name, size)
+    body = list(spec.worldbody.bodies)[-1]  # the output side's ground pivot
+    body.pos = [body.pos[0] + PIVOT_SHIFT * size, body.pos[1], body.pos[2]]
+    subject = prepare(spec, name=name, where=name, scenario=Scenario())
+    v = geometry_verdict(subject)
+    assert (v.passed, v.cause) == (False, "geometry")
+    assert v.error >= 0.5 * PIVOT_SHIFT * size
+    assert any("does not close" in f for f in v.findings), v.findings
