@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from analytic.errors import ParameterError
 from analytic.four_bar import FourBar
 from mjcf.build.builder import SOLREF, TIMESTEP, build_spec, new_model
 from mjcf.build.strokes import default_stroke, free_intervals, output_moves
@@ -96,3 +97,22 @@ def test_the_hand_written_excavators_boom_follows_its_plan() -> None:
     dyn = boom.verdicts["dynamics"]
     assert dyn.details["tracking"]["relative"] <= TRACKING_TOL / 10
     assert dyn.cause != "tracking", dyn.findings
+
+
+@pytest.mark.parametrize(
+    ("x0", "match"),
+    [(-2.0, "theta4 does not move with theta2"), (0.5, "too short to keep 10%")],
+)
+def test_a_kite_started_where_no_stroke_fits_is_refused_naming_the_input(
+    x0: float, match: str
+) -> None:
+    with pytest.raises(ParameterError, match=rf"theta2 = {x0:g} .*{match}"):
+        new_model("four-bar", KITE, initial_input=x0)
+
+
+def test_a_model_started_inside_a_piece_gets_its_stroke_there() -> None:
+    meta = new_model("four-bar", KITE, initial_input=2.0).metadata
+    assert meta.stroke[0] <= 2.0 <= meta.stroke[1] and meta.stroke[0] > math.pi / 3
+    crank_rocker = {"l1": 0.5, "l2": 0.2, "l3": 0.6, "l4": 0.4}  # J = 0 at 0.421, -2.246
+    meta = new_model("four-bar", crank_rocker, initial_input=-1.0).metadata
+    assert -2.246 < meta.stroke[0] <= -1.0 <= meta.stroke[1] < 0.421

@@ -347,13 +347,14 @@ def new_model(
 ) -> BuiltModel:
     """The model of a `kind` chain with `parameters` (SI units), written to `path` if
     given. Defaults: the kind's default branch (mjcf.kinds), stroke =
-    default_stroke(chain), initial input = the stroke's lower end. ParameterError (from
+    default_stroke(chain) (around the initial input, when given), initial input = the
+    stroke's lower end. ParameterError (from
     analytic) for parameters that cannot assemble or an unknown kind."""
     chain = make_chain(kind, parameters)
     if branch is None:
         branch = kind_record(kind).default_branch
     if stroke is None:
-        stroke = default_stroke(chain, branch=branch)
+        stroke = default_stroke(chain, branch=branch, around=initial_input)
     built = build_spec(
         chain,
         branch=branch,

@@ -71,13 +71,28 @@ def clamp_rotary(chain: Chain[Any], stroke: tuple[float, float]) -> tuple[float,
     return float(a), float(b)
 
 
-def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
-    """The widest singularity-free interval of `chain` on `branch`, kept STROKE_CLEARANCE of
-    the input range away from its ends, then clamped (clamp_rotary). ParameterError if no
-    interval is that wide."""
+def default_stroke(
+    chain: Chain[Any], *, branch: Any, around: float | None = None
+) -> tuple[float, float]:
+    """The widest singularity-free interval of `chain` on `branch` where its output moves
+    (or, with `around`, the one holding that input), kept STROKE_CLEARANCE of the input range
+    away from its ends, then clamped (clamp_rotary) over `around`. ParameterError, naming
+    the input, if no interval is that wide, or if `around` lies where the output stands or
+    within the clearance of the interval's ends."""
     lo, hi = chain.input_range(branch=branch)
     margin = STROKE_CLEARANCE * (hi - lo)
-    a, b = free_interval(chain, branch)
+    if around is None:
+        a, b = free_interval(chain, branch)
+    else:
+        a, b = _piece_holding(chain, branch, around)
+    if not b - margin > a + margin and around is not None:
+        raise ParameterError(
+            f"{chain.input_name} = {around:.6g} lies on a singularity-free piece [{a:.6g}, "
+            f"{b:.6g}] of branch {branch} too short to keep {STROKE_CLEARANCE:.0%} of the input "
+            f"range [{lo:.6g}, {hi:.6g}] from its ends; start {chain.input_name} in the widest "
+            f"piece, {tuple(round(v, 6) for v in free_interval(chain, branch))}, or give the "
+            "stroke"
+        )
     if not b - margin > a + margin:
         raise ParameterError(
             f"{chain.kind} {chain.parameters()} on branch {branch} has no stroke "
@@ -85,4 +100,41 @@ def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
             f"singularities {[round(s.input, 6) for s in chain.singularities(branch=branch)]}; "
             f"change the lengths"
         )
-    return clamp_rotary(chain, (a + margin, b - margin))
+    start, end = clamp_rotary(chain, (a + margin, b - margin))
+    if around is not None and not start <= around <= end:
+        if not a + margin <= around <= b - margin:
+            raise ParameterError(
+                f"{chain.input_name} = {around:.6g} is within {STROKE_CLEARANCE:.0%} of the "
+                f"input range of an end of its singularity-free piece [{a:.6g}, {b:.6g}] on "
+                f"branch {branch}; start between {a + margin:.6g} and {b - margin:.6g}, or "
+                "give the stroke"
+            )
+        width = end - start  # a clamped rotary stroke, moved over the initial input
+        start = min(max(around - width / 2, a + margin), b - margin - width)
+        end = start + width
+    return float(start), float(end)
+
+
+def _piece_holding(chain: Chain[Any], branch: Any, x: float) -> tuple[float, float]:
+    """The singularity-free piece of the input range holding input `x` on `branch`, where
+    the output moves; ParameterError naming `x` otherwise."""
+    pieces = free_intervals(chain, branch)
+    holding = [p for p in pieces if p[0] <= x <= p[1]]
+    if not holding:
+        lo, hi = chain.input_range(branch=branch)
+        raise ParameterError(
+            f"{chain.input_name} = {x:.6g} is outside the input range [{lo:.6g}, {hi:.6g}] of "
+            f"{chain.kind} {chain.parameters()} on branch {branch}"
+        )
+    piece = holding[0]
+    if not output_moves(chain, branch, piece):
+        moving = ", ".join(
+            f"({a:.6g}, {b:.6g})" for a, b in pieces if output_moves(chain, branch, (a, b))
+        )
+        raise ParameterError(
+            f"{chain.input_name} = {x:.6g} lies where {chain.output_name} does not move with "
+            f"{chain.input_name} (J = 0 over [{piece[0]:.6g}, {piece[1]:.6g}] on branch "
+            f"{branch}: the chain is folded there); start {chain.input_name} in {moving} or "
+            "on another branch"
+        )
+    return piece
