@@ -4,12 +4,13 @@ kind pass at 1 mm, 1 m and 100 m, and a pivot moved by 1e-6 of the size fails at
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 import pytest
 
 from mjcf.build.builder import build_spec
 from mjcf.bundled import BUNDLED
 from mjcf.kinds import KINDS
-from mjcf.model.measure import GEOMETRY_TOL
+from mjcf.model.measure import GEOMETRY_TOL, POSITION_ULPS
 from sim_validate.harness.scenario import Scenario
 from sim_validate.harness.subject import prepare
 from sim_validate.studies.designs import Design, sized
@@ -61,3 +62,19 @@ def test_a_pivot_moved_by_a_millionth_of_the_size_fails_at_every_size(
     assert (v.passed, v.cause) == (False, "geometry")
     assert v.error >= 0.5 * PIVOT_SHIFT * size
     assert any("does not close" in f for f in v.findings), v.findings
+
+
+@pytest.mark.parametrize("shift", [0.0, PIVOT_SHIFT])
+def test_a_millimetre_chain_ten_kilometres_out_is_held_to_its_round_off(shift: float) -> None:
+    """Its positions carry round-off of ~1 ulp of 10 km (measured 0.8 ulp: 1.8e-12 m, an
+    initial angle 1.5e-9 rad off), above 1e-9 of its size: the floor of POSITION_ULPS ulps
+    of its reach passes it, and still fails a pivot moved by 1e-6 of its size."""
+    size, out = 1e-3, 1e4
+    spec = _spec("four-bar", size)
+    for element in (*spec.worldbody.bodies, *spec.worldbody.sites):
+        element.pos = [element.pos[0] + out, element.pos[1], element.pos[2]]
+    body = list(spec.worldbody.bodies)[-1]
+    body.pos = [body.pos[0] + shift * size, body.pos[1], body.pos[2]]
+    v = geometry_verdict(prepare(spec, name="far", where="far", scenario=Scenario()))
+    assert v.passed == (shift == 0.0), v.findings
+    assert v.tolerance == pytest.approx(POSITION_ULPS * np.finfo(float).eps * out, rel=1e-3)

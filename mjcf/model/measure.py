@@ -47,7 +47,9 @@ GEOMETRY_TOL = 1e-9
 # The floor under GEOMETRY_TOL * size: MuJoCo's positions carry round-off of a few ulps of
 # their distance from the world origin (here 2-4 ulps of the size, the chains sitting at
 # the origin), so a small chain far out (a millimetre gripper on a 10 km site) is held to
-# POSITION_ULPS ulps of its reach instead.
+# POSITION_ULPS ulps of its reach instead (its angles to that over its size). Measured: the
+# bundled four-bar and cylinder crank at 1 mm moved 1 km .. 100 km out close their loops to
+# 0.5-0.8 ulps of the distance; the four-bar's initial angle is then off by 1.5e-9 rad.
 POSITION_ULPS = 64
 
 
@@ -197,7 +199,8 @@ def measure_geometry(loaded: LoadedModel) -> MeasuredGeometry:
     declared = md.parameters
     length_tol = length_tolerance(md, reach)
     same = set(params) == set(declared) and all(
-        abs(params[k] - declared[k]) <= (length_tol if md.units.get(k) == "m" else GEOMETRY_TOL)
+        abs(params[k] - declared[k])
+        <= (length_tol if md.units.get(k) == "m" else length_tol / chain_size(md))
         for k in params
     )
     try:
@@ -236,12 +239,13 @@ def compare_geometry(
 ) -> list[Mismatch]:
     """Every disagreement between the metadata and the measured model beyond `tol`, relative
     (lengths and residuals [m] beyond `length_tolerance`, angles [rad] and the axes' sines
-    beyond `tol`): each parameter, the initial input, the branch, and the model's own
+    beyond that over the chain's size: `tol`, or more for a chain far from the origin): each
+    parameter, the initial input, the branch, and the model's own
     consistency (loop residual, points off the branch, axes off the plane)."""
     length_tol = length_tolerance(metadata, measured.reach, tol=tol)
 
-    def allowed(unit: str) -> float:
-        return length_tol if unit == "m" else tol
+    def allowed(unit: str) -> float:  # an angle: the length tolerance over the size
+        return length_tol if unit == "m" else length_tol / chain_size(metadata)
 
     out: list[Mismatch] = []
     for name, declared in metadata.parameters.items():

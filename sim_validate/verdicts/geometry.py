@@ -52,7 +52,7 @@ def closure_residuals(subject: Subject) -> tuple[float, int]:
     return worst, len(qpos)
 
 
-def _finding(m: Mismatch, length_tol: float) -> str:
+def _finding(m: Mismatch, length_tol: float, size: float) -> str:
     if m.parameter == "branch":
         return (
             f"the model is assembled on branch {m.measured} but its metadata declares branch "
@@ -65,7 +65,7 @@ def _finding(m: Mismatch, length_tol: float) -> str:
         "off_plane",
         "axis_tilt",
     ):
-        allowed = f"{length_tol:.3g} m" if m.unit == "m" else f"{GEOMETRY_TOL:g}"
+        allowed = f"{length_tol:.3g} m" if m.unit == "m" else f"{length_tol / size:.3g}"
         return (
             f"{m.parameter} is {m.measured:.3g} {m.unit} at the initial pose (tolerance "
             f"{allowed}): the model is not the planar chain it declares there"
@@ -83,15 +83,16 @@ def geometry_verdict(subject: Subject) -> Verdict:
     measured = measure_geometry(subject.loaded)
     mismatches = compare_geometry(meta, measured, tol=GEOMETRY_TOL)
     tol = length_tolerance(meta, measured.reach)
-    findings = [_finding(m, tol) for m in mismatches]
+    size = chain_size(meta)  # an angle's error moves the chain's points by about size times it
+    findings = [_finding(m, tol, size) for m in mismatches]
     closure, poses = closure_residuals(subject)
     if not closure <= tol:
         findings.append(
             f"the loop does not close at analytic poses over the stroke: residual up to "
-            f"{closure:.3g} m (tolerance {tol:.3g} m, {GEOMETRY_TOL:g} of the chain's size); "
+            f"{closure:.3g} m (tolerance {tol:.3g} m: {GEOMETRY_TOL:g} of the chain's size, or "
+            "the round-off of its distance from the origin); "
             "the model's links are not the declared chain's"
         )
-    size = chain_size(meta)  # an angle's error moves the chain's points by about size times it
     numeric = [
         abs(float(m.measured) - float(m.declared)) * (1.0 if m.unit == "m" else size)
         for m in mismatches
