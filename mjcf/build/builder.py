@@ -168,7 +168,15 @@ def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) 
         return gains
     spec.option.timestep = dt
     ratio = TIMESTEP / dt
-    spec.find_default("loop").equality.solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
+    solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
+    spec.find_default("loop").equality.solref = solref
+    # An element copies its class's values when it is added: the connects made before the
+    # timestep was known keep the 1 ms solref unless set too. They did, and excavators of
+    # 1-3 mm at dt = 0.16 ms ran with kappa = 0.04, beta = 0.08 per step instead of 1.5, 0.5:
+    # their closures sagged to errors of 1e-4..4e-4 (cause compliance; 6.4e-6 when scaled).
+    for eq in spec.equalities:
+        if eq.classname.name == "loop":
+            eq.solref = solref
     return _servo_gains(spec, meta, chain)
 
 
@@ -339,13 +347,14 @@ def new_model(
 ) -> BuiltModel:
     """The model of a `kind` chain with `parameters` (SI units), written to `path` if
     given. Defaults: the kind's default branch (mjcf.kinds), stroke =
-    default_stroke(chain), initial input = the stroke's lower end. ParameterError (from
+    default_stroke(chain) (around the initial input, when given), initial input = the
+    stroke's lower end. ParameterError (from
     analytic) for parameters that cannot assemble or an unknown kind."""
     chain = make_chain(kind, parameters)
     if branch is None:
         branch = kind_record(kind).default_branch
     if stroke is None:
-        stroke = default_stroke(chain, branch=branch)
+        stroke = default_stroke(chain, branch=branch, around=initial_input)
     built = build_spec(
         chain,
         branch=branch,

@@ -11,6 +11,8 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
+import numpy as np
+
 from analytic.chain import Chain
 from analytic.errors import ParameterError
 
@@ -32,9 +34,32 @@ def free_intervals(chain: Chain[Any], branch: Any) -> list[tuple[float, float]]:
     return list(itertools.pairwise([lo, *inner, hi]))
 
 
+# Samples of J per interval, and the share of the largest |J| over the input range below
+# which an interval's output is still. A kite four-bar (l1 = l4, l2 = l3) has a piece where
+# the coupler folds onto the crank and the rocker stands: J is 0 to round-off (1e-16) over
+# all of it, a singularity at every input, between no two singular inputs.
+STILL_SAMPLES = 33
+STILL_SHARE = 1e-6
+
+
+def output_moves(chain: Chain[Any], branch: Any, interval: tuple[float, float]) -> bool:
+    """Whether the chain's primary output moves with the input inside `interval`: its
+    largest |J| there is above STILL_SHARE of its largest over the whole input range."""
+
+    def peak(a: float, b: float) -> float:
+        x = np.linspace(a, b, STILL_SAMPLES + 2)[1:-1]  # inside: J may be infinite at the ends
+        j = np.abs(np.asarray(chain.jacobian(x, branch=branch)[chain.output_name]))
+        return float(np.max(j[np.isfinite(j)], initial=0.0))
+
+    overall = max(peak(a, b) for a, b in free_intervals(chain, branch))
+    return peak(*interval) > STILL_SHARE * overall
+
+
 def free_interval(chain: Chain[Any], branch: Any) -> tuple[float, float]:
-    """The widest interval of the chain's input range with no singular input inside."""
-    return max(free_intervals(chain, branch), key=lambda ab: ab[1] - ab[0])
+    """The widest interval of the chain's input range with no singular input inside and
+    its output moving (`output_moves`)."""
+    moving = [ab for ab in free_intervals(chain, branch) if output_moves(chain, branch, ab)]
+    return max(moving, key=lambda ab: ab[1] - ab[0])
 
 
 def clamp_rotary(chain: Chain[Any], stroke: tuple[float, float]) -> tuple[float, float]:
@@ -46,13 +71,28 @@ def clamp_rotary(chain: Chain[Any], stroke: tuple[float, float]) -> tuple[float,
     return float(a), float(b)
 
 
-def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
-    """The widest singularity-free interval of `chain` on `branch`, kept STROKE_CLEARANCE of
-    the input range away from its ends, then clamped (clamp_rotary). ParameterError if no
-    interval is that wide."""
+def default_stroke(
+    chain: Chain[Any], *, branch: Any, around: float | None = None
+) -> tuple[float, float]:
+    """The widest singularity-free interval of `chain` on `branch` where its output moves
+    (or, with `around`, the one holding that input), kept STROKE_CLEARANCE of the input range
+    away from its ends, then clamped (clamp_rotary) over `around`. ParameterError, naming
+    the input, if no interval is that wide, or if `around` lies where the output stands or
+    within the clearance of the interval's ends."""
     lo, hi = chain.input_range(branch=branch)
     margin = STROKE_CLEARANCE * (hi - lo)
-    a, b = free_interval(chain, branch)
+    if around is None:
+        a, b = free_interval(chain, branch)
+    else:
+        a, b = _piece_holding(chain, branch, around)
+    if not b - margin > a + margin and around is not None:
+        raise ParameterError(
+            f"{chain.input_name} = {around:.6g} lies on a singularity-free piece [{a:.6g}, "
+            f"{b:.6g}] of branch {branch} too short to keep {STROKE_CLEARANCE:.0%} of the input "
+            f"range [{lo:.6g}, {hi:.6g}] from its ends; start {chain.input_name} in the widest "
+            f"piece, {tuple(round(v, 6) for v in free_interval(chain, branch))}, or give the "
+            "stroke"
+        )
     if not b - margin > a + margin:
         raise ParameterError(
             f"{chain.kind} {chain.parameters()} on branch {branch} has no stroke "
@@ -60,4 +100,41 @@ def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
             f"singularities {[round(s.input, 6) for s in chain.singularities(branch=branch)]}; "
             f"change the lengths"
         )
-    return clamp_rotary(chain, (a + margin, b - margin))
+    start, end = clamp_rotary(chain, (a + margin, b - margin))
+    if around is not None and not start <= around <= end:
+        if not a + margin <= around <= b - margin:
+            raise ParameterError(
+                f"{chain.input_name} = {around:.6g} is within {STROKE_CLEARANCE:.0%} of the "
+                f"input range of an end of its singularity-free piece [{a:.6g}, {b:.6g}] on "
+                f"branch {branch}; start between {a + margin:.6g} and {b - margin:.6g}, or "
+                "give the stroke"
+            )
+        width = end - start  # a clamped rotary stroke, moved over the initial input
+        start = min(max(around - width / 2, a + margin), b - margin - width)
+        end = start + width
+    return float(start), float(end)
+
+
+def _piece_holding(chain: Chain[Any], branch: Any, x: float) -> tuple[float, float]:
+    """The singularity-free piece of the input range holding input `x` on `branch`, where
+    the output moves; ParameterError naming `x` otherwise."""
+    pieces = free_intervals(chain, branch)
+    holding = [p for p in pieces if p[0] <= x <= p[1]]
+    if not holding:
+        lo, hi = chain.input_range(branch=branch)
+        raise ParameterError(
+            f"{chain.input_name} = {x:.6g} is outside the input range [{lo:.6g}, {hi:.6g}] of "
+            f"{chain.kind} {chain.parameters()} on branch {branch}"
+        )
+    piece = holding[0]
+    if not output_moves(chain, branch, piece):
+        moving = ", ".join(
+            f"({a:.6g}, {b:.6g})" for a, b in pieces if output_moves(chain, branch, (a, b))
+        )
+        raise ParameterError(
+            f"{chain.input_name} = {x:.6g} lies where {chain.output_name} does not move with "
+            f"{chain.input_name} (J = 0 over [{piece[0]:.6g}, {piece[1]:.6g}] on branch "
+            f"{branch}: the chain is folded there); start {chain.input_name} in {moving} or "
+            "on another branch"
+        )
+    return piece
