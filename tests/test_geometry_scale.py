@@ -11,6 +11,8 @@ from mjcf.build.builder import build_spec
 from mjcf.bundled import BUNDLED
 from mjcf.kinds import KINDS
 from mjcf.model.measure import GEOMETRY_TOL, POSITION_ULPS
+from mjcf.recognition.annotate import compare_declared
+from mjcf.recognition.recognise import recognise
 from sim_validate.harness.scenario import Scenario
 from sim_validate.harness.subject import prepare
 from sim_validate.studies.designs import Design, sized
@@ -78,3 +80,20 @@ def test_a_millimetre_chain_ten_kilometres_out_is_held_to_its_round_off(shift: f
     v = geometry_verdict(prepare(spec, name="far", where="far", scenario=Scenario()))
     assert v.passed == (shift == 0.0), v.findings
     assert v.tolerance == pytest.approx(POSITION_ULPS * np.finfo(float).eps * out, rel=1e-3)
+
+
+@pytest.mark.parametrize(("name", "size"), CASES)
+def test_declared_metadata_is_held_to_the_chain_size_as_geometry_is(name: str, size: float) -> None:
+    """`compare_declared` (annotate's check of a model against its metadata) holds lengths to
+    GEOMETRY_TOL of the size, as the geometry verdict does: a correct chain at 1 mm agrees with
+    its metadata, a chain at 100 m is not flagged for its round-off, and a declared length off
+    by PIVOT_SHIFT of the size is named at every size."""
+    spec = _spec(name, size)
+    model = spec.compile()
+    rec = recognise(spec.copy())
+    assert compare_declared(rec, model) == []
+    first_length = next(k for k, u in KINDS[BUNDLED[name].kind].units.items() if u == "m")
+    field = spec.numeric(f"sim_validate:parameter:{first_length}")
+    field.data = [field.data[0] * (1 + PIVOT_SHIFT * size / abs(field.data[0]))]
+    diffs = compare_declared(rec, spec.compile())
+    assert any(f": {first_length}: declared" in d for d in diffs), diffs

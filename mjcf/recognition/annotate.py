@@ -25,7 +25,7 @@ from mjcf.kinds import make_chain
 from mjcf.metadata import ModelMetadata
 from mjcf.model.custom_fields import PREFIX, read_chains, write_metadata
 from mjcf.model.loader import load_spec
-from mjcf.model.measure import GEOMETRY_TOL
+from mjcf.model.measure import GEOMETRY_TOL, chain_size
 from mjcf.recognition.couplings import Coupled, coupled_jacobian
 from mjcf.recognition.recognise import RecognisedChain, Recognition, recognise
 
@@ -130,7 +130,7 @@ def recognition_json(rec: Recognition) -> dict[str, Any]:
     }
 
 
-def _differs(a: float, b: float, unit: str, tol: float) -> bool:
+def _beyond(a: float, b: float, unit: str, tol: float) -> bool:
     d = a - b
     if unit == "rad":
         d = wrap(d)
@@ -141,11 +141,17 @@ def compare_metadata(
     found: ModelMetadata, declared: ModelMetadata, *, tol: float = GEOMETRY_TOL
 ) -> list[str]:
     """Every difference between the metadata found and the metadata declared, by name:
-    kind, each parameter (beyond `tol` [m or rad]), branch, initial input, input and
-    primary output joint, and each declared joint's coordinate, sign and offset."""
+    kind, each parameter (beyond `tol` of the chain's size [m] or `tol` [rad], as the
+    geometry verdict holds them), branch, initial input, input and primary output joint,
+    and each declared joint's coordinate, sign and offset."""
     out: list[str] = []
     if found.kind != declared.kind:
         return [f"kind: declared {declared.kind!r}, found {found.kind!r}"]
+    size = chain_size(declared)
+
+    def _differs(got: float, want: float, unit: str, tol: float) -> bool:
+        return _beyond(got, want, unit, tol * size if unit == "m" else tol)
+
     for k, v in declared.parameters.items():
         got = found.parameters.get(k, math.nan)
         if _differs(got, v, declared.units.get(k, "m"), tol):
