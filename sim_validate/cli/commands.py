@@ -299,9 +299,6 @@ def main(argv: Sequence[str], *, note: Note | None = None) -> int:
             print("sim-validate: error: stdout is closed; redirect it (>/dev/null) instead "
                   "of closing it", file=sys.stderr)  # fmt: skip
         return EXIT_USAGE
-    # The command never renders: MuJoCo then imports no OpenGL binding, and a MUJOCO_GL
-    # it does not know (which makes `import mujoco` raise) does not matter.
-    os.environ["MUJOCO_GL"] = "disable"
     ascii_safe_streams()
     parser = build_parser()
     argv = list(argv)

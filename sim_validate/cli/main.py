@@ -53,7 +53,15 @@ def _prepare_recovery() -> None:
     import_module("sim_validate.io.scratch")
 
 
+def _never_render() -> None:
+    # The commands never render: MuJoCo then imports no OpenGL binding, and a MUJOCO_GL it
+    # does not know (which makes `import mujoco` raise) does not matter. Set before the
+    # commands' modules import MuJoCo.
+    os.environ["MUJOCO_GL"] = "disable"
+
+
 def _work(note: supervisor.Note) -> int:
+    _never_render()
     commands = import_module("sim_validate.cli.commands")
     return int(commands.main(sys.argv[1:], note=note))
 
@@ -67,6 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # import in this process (measured: 2 of 12 double Ctrl-C trials).
         supervisor.flush_streams()
         os._exit(code)
+    _never_render()
     return int(import_module("sim_validate.cli.commands").main(list(argv)))
 
 

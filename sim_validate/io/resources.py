@@ -5,7 +5,8 @@ that says so.
 Measured under `ulimit -v` 250-500 MB: MemoryError; `OSError: [Errno 12] Cannot allocate
 memory`; "can't start new thread"; MuJoCo's `FatalError: Could not allocate memory`; an
 import of MuJoCo's plugins or rerun's bindings failing with "failed to map segment from
-shared object" (an OSError or ImportError). Light on purpose: the supervisor imports it.
+shared object" (an OSError or ImportError); rerun's threads failing to spawn. Light on
+purpose: the supervisor imports it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ _PHRASES = (
     "cannot allocate memory",
     "out of memory",
     "failed to map segment",
+    # rerun's Rust threads: "Failed to spawn background thread ...: Resource temporarily
+    # unavailable (os error 11)", seen under ulimit -v 650 MB
+    "failed to spawn",
+    "resource temporarily unavailable (os error 11)",
 )
 HINT = "raise the limit (ulimit -v, ulimit -u) or ask for less (--duration, fewer models)"
 
@@ -55,7 +60,7 @@ def quiet_unraisable() -> None:
     default, default_thread = sys.unraisablehook, threading.excepthook
 
     def hook(unraisable: sys.UnraisableHookArgs) -> None:
-        if not exhausted(unraisable.exc_value):
+        if not (exhausted(unraisable.exc_value) or _half_built_stream(unraisable)):
             default(unraisable)
 
     def thread_hook(args: threading.ExceptHookArgs) -> None:
@@ -63,3 +68,13 @@ def quiet_unraisable() -> None:
             default_thread(args)
 
     sys.unraisablehook, threading.excepthook = hook, thread_hook
+
+
+def _half_built_stream(unraisable: object) -> bool:
+    """rerun's RecordingStream whose constructor failed (a thread it could not start, under a
+    memory limit) raises AttributeError ('inner') again in its finaliser; the constructor's
+    own error is what the run reports, in one line."""
+    where = getattr(getattr(unraisable, "object", None), "__qualname__", "")
+    return where == "RecordingStream.__del__" and isinstance(
+        getattr(unraisable, "exc_value", None), AttributeError
+    )
