@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -183,12 +183,14 @@ def _bounds(
 
 @dataclass(frozen=True)
 class BuiltModel:
-    """A built model: the spec, the metadata written into it, and the comments its XML
-    carries ((tag, name) -> text)."""
+    """A built model: the spec, the metadata of its kind's chain, and the comments its XML
+    carries ((tag, name) -> text). That metadata is written into it, unless the chain has
+    more than one input: then `chains`, each input's chain as recognised (mjcf.build.inputs)."""
 
     spec: mujoco.MjSpec
     metadata: ModelMetadata
     comments: dict[tuple[str, str], str]
+    chains: dict[str, ModelMetadata] = field(default_factory=dict)
 
     def xml(self) -> str:
         """The MJCF text, full precision, with the comments."""
@@ -319,9 +321,16 @@ def build_spec(
         loops=tuple(a.loops),
     )
     gains = _add_input_servo(spec, metadata, chain, inputs[0].offset)
-    write_metadata(spec, metadata)
+    chains: dict[str, ModelMetadata] = {}
+    if record.other_servos is not None:  # mobility > 1: one chain per input, as recognised
+        from mjcf.build.inputs import annotated
+
+        record.other_servos(spec, chain, branch=branch, x0=x0)
+        spec, chains = annotated(spec, actuator)
+    else:
+        write_metadata(spec, metadata)
     comments = _describe(spec, metadata, chain, note, a.comments, gains)
-    return BuiltModel(spec, metadata, comments)
+    return BuiltModel(spec, metadata, comments, chains)
 
 
 # --- new models ------------------------------------------------------------------
@@ -339,17 +348,23 @@ def new_model(
 ) -> BuiltModel:
     """The model of a `kind` chain with `parameters` (SI units), written to `path` if
     given. Defaults: the kind's default branch (mjcf.kinds), stroke =
-    default_stroke(chain), initial input = the stroke's lower end. ParameterError (from
-    analytic) for parameters that cannot assemble or an unknown kind."""
+    default_stroke(chain), initial input = the stroke's lower end (its middle for a chain
+    of several inputs). ParameterError (from analytic) for parameters that cannot assemble
+    or an unknown kind."""
     chain = make_chain(kind, parameters)
     if branch is None:
         branch = kind_record(kind).default_branch
     if stroke is None:
         stroke = default_stroke(chain, branch=branch)
+    if initial_input is None:
+        # A chain of several inputs starts mid-stroke: the others are driven from there
+        # with this one held, and a held input at an end of its stroke is a singular pose.
+        several = kind_record(kind).other_servos is not None
+        initial_input = 0.5 * (stroke[0] + stroke[1]) if several else stroke[0]
     built = build_spec(
         chain,
         branch=branch,
-        initial_input=stroke[0] if initial_input is None else initial_input,
+        initial_input=initial_input,
         stroke=stroke,
         name=name or kind,
     )

@@ -14,8 +14,11 @@ from typing import Any, cast
 import numpy as np
 
 from analytic.chain import Chain
+from analytic.errors import ParameterError
+from analytic.five_bar import FiveBar, other_input
 from analytic.four_bar import FourBar, GrashofClass
 from analytic.series import Series
+from mjcf.build.strokes import free_interval, stroke_around
 
 # Probability that a stroke end is drawn within NEAR_GAP of a singularity (sim_validate.studies.designs).
 NEAR_SINGULAR = 0.3
@@ -77,6 +80,41 @@ def _crank_rocker(chain: Chain[Any]) -> bool:
     return cast(FourBar, chain).grashof() is GrashofClass.CRANK_ROCKER
 
 
+def _five_bar(rng: np.random.Generator) -> dict[str, float]:
+    l1 = rng.uniform(0.2, 0.6)
+    return {
+        "l1": l1,
+        "l2": l1 * rng.uniform(0.4, 0.8),
+        "l3": l1 * rng.uniform(0.8, 1.4),
+        "l4": l1 * rng.uniform(0.8, 1.4),
+        "l5": l1 * rng.uniform(0.4, 0.8),
+        "theta5": rng.uniform(0.25 * np.pi, 0.75 * np.pi),
+    }
+
+
+# Left-crank inputs at which a five-bar design's right crank must be drivable (a stroke
+# about its held angle, `mjcf.build.strokes.stroke_around`): this many, spread over the
+# free interval but its ends' share FIVE_BAR_EDGE (`sim_validate.studies.designs` puts the
+# initial input at least 0.078 of the free interval inside it: gaps >= 0.003, the initial
+# pose >= 0.25 into a stroke >= 0.3 of the interval).
+FIVE_BAR_SAMPLES = 17
+FIVE_BAR_EDGE = 0.07
+
+
+def _both_cranks_drivable(chain: Chain[Any]) -> bool:
+    five_bar = cast(FiveBar, chain)
+    for branch in five_bar.branches():
+        lo, hi = free_interval(five_bar, branch)
+        span = hi - lo
+        for x in np.linspace(lo + FIVE_BAR_EDGE * span, hi - FIVE_BAR_EDGE * span, FIVE_BAR_SAMPLES):
+            mirrored, b = other_input(five_bar, float(x), branch=branch)
+            try:
+                stroke_around(mirrored, branch=b, x0=np.pi - five_bar.theta5)
+            except ParameterError:
+                return False
+    return True
+
+
 def _excavator(rng: np.random.Generator) -> dict[str, float]:
     # Around the bundled bucket linkage (mjcf.bundled): the guide link
     # is the four-bar's crank (one pin for cylinder rod, guide link and H-link).
@@ -121,6 +159,17 @@ FOUR_BAR = ParameterRanges(
     _four_bar,
     accept=_crank_rocker,
 )
+FIVE_BAR = ParameterRanges(
+    {
+        "l1": "uniform [0.2, 0.6] m",
+        "l2, l5": "l1 x uniform [0.4, 0.8] (the cranks)",
+        "l3, l4": "l1 x uniform [0.8, 1.4] (the couplers)",
+        "theta5": "uniform [pi/4, 3 pi/4] rad (the right crank, held while the left is driven)",
+        "family": "both cranks drivable from every initial pose drawn (a stroke about each)",
+    },
+    _five_bar,
+    accept=_both_cranks_drivable,
+)
 EXCAVATOR = ParameterRanges(
     {
         "l1": "uniform [1.6, 2.4] m",
@@ -147,8 +196,6 @@ EXCAVATOR = ParameterRanges(
 
 
 def _not_drawn(rng: np.random.Generator) -> dict[str, float]:
-    from analytic.errors import ParameterError
-
     raise ParameterError(
         "a planar linkage recognised from a model has no family of designs to draw; "
         "sweep one of the other kinds"

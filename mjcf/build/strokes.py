@@ -61,3 +61,23 @@ def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
             f"change the lengths"
         )
     return clamp_rotary(chain, (a + margin, b - margin))
+
+
+def stroke_around(chain: Chain[Any], *, branch: Any, x0: float) -> tuple[float, float]:
+    """A stroke centred on `x0` (an input held there while another is driven: it must
+    start where it is): within the singularity-free interval holding x0, kept
+    STROKE_CLEARANCE of the input range from its ends, at most MAX_ROTARY_STROKE for an
+    angle. ParameterError if x0 is not that far inside such an interval."""
+    lo, hi = chain.input_range(branch=branch)
+    margin = STROKE_CLEARANCE * (hi - lo)
+    inside = [(a, b) for a, b in free_intervals(chain, branch) if a <= x0 <= b]
+    half = min(x0 - inside[0][0] - margin, inside[0][1] - margin - x0) if inside else 0.0
+    if chain.input_unit == "rad":
+        half = min(half, MAX_ROTARY_STROKE / 2)
+    if not half > 0.05 * margin:
+        raise ParameterError(
+            f"{chain.kind} input {chain.input_name} = {x0:.6g} on branch {branch} is within "
+            f"{STROKE_CLEARANCE:.0%} of its input range [{lo:.6g}, {hi:.6g}] of a singularity "
+            f"{[round(s.input, 6) for s in chain.singularities(branch=branch)]}; change it"
+        )
+    return float(x0 - half), float(x0 + half)

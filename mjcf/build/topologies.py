@@ -279,3 +279,42 @@ def _bucket_shell(a: Assembly) -> None:
             size=[0.5 * length, k * BUCKET_HALF_WIDTH, k * BUCKET_PLATE],
             density=0.0,
         )
+
+
+def five_bar(a: Assembly, stroke: tuple[float, float]) -> None:
+    """5R (mobility two): left crank O1->A (the input), left coupler A->C, right crank
+    O5->B (the second input, its own servo: `five_bar_servos`), right coupler B->C. Cut at
+    the couplers' common pin C."""
+    a.site("world", "O1", "O1")
+    a.site("world", "O5", "O5")
+    a.capsule("world", "ground_O1O5", a.p("O1"), a.p("O5"), "ground")
+    _mount(a, "O1")
+    _mount(a, "O5")
+    a.body("left_crank", "world", "O1")
+    a.hinge("left_crank", "left_crank_hinge", role="input", coordinate="theta2")
+    a.capsule("left_crank", "left_crank", a.p("O1"), a.p("A"), "crank")
+    a.site("left_crank", "A_left_crank", "A")
+    a.body("left_coupler", "left_crank", "A")
+    a.hinge(
+        "left_coupler", "left_coupler_hinge", role="coupler", coordinate="theta3", rel="theta2"
+    )
+    a.capsule("left_coupler", "left_coupler", a.p("A"), a.p("C"), "link")
+    c_left = a.site("left_coupler", "C_left_coupler", "C")
+    a.body("right_crank", "world", "O5")
+    a.hinge("right_crank", "right_crank_hinge", role="crank", coordinate="theta5")
+    a.capsule("right_crank", "right_crank", a.p("O5"), a.p("B"), "crank")
+    a.site("right_crank", "B_right_crank", "B")
+    a.body("right_coupler", "right_crank", "B")
+    a.hinge(
+        "right_coupler", "right_coupler_hinge", role="output", coordinate="theta4", rel="theta5"
+    )
+    a.capsule("right_coupler", "right_coupler", a.p("B"), a.p("C"), "output")
+    c_right = a.site("right_coupler", "C_right_coupler", "C")
+    a.connect(
+        "loop_C",
+        "C",
+        c_left,
+        c_right,
+        "Loop O1-A-C-B-O5 is cut at the couplers' common pin C; this connect closes it.\n"
+        "Two cranks on the ground, each with its own servo: mobility two.",
+    )

@@ -125,10 +125,15 @@ def _check_would_accept(built: Any, kind: str, params: dict[str, float], out: Pa
     pre-checks (assembly, mobility, roles, stroke) run on the built model in memory."""
     from analytic.errors import SimValidateError
     from sim_validate.harness.scenario import Scenario
-    from sim_validate.harness.subject import prepare
+    from sim_validate.harness.found import subjects_of_spec
 
     try:
-        prepare(built.spec, name=kind, where=str(out), scenario=Scenario(), drawing=False)
+        found = subjects_of_spec(
+            built.spec, where=str(out), name=kind, scenario=Scenario(), drawing=False
+        )
+        if found.refused:  # a chain of several inputs: every one must be judged
+            chain, why = next(iter(found.refused.items()))
+            raise SimValidateError(f"its chain {chain!r}: {why}")
     except SimValidateError as exc:
         given = " ".join(f"--{k} {v:g}" for k, v in params.items())
         raise UsageError(

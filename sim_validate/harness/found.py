@@ -69,6 +69,7 @@ class Found:
     description: str = ""  # in words, what recognition found ("" for a declared chain)
     document: dict[str, Any] = field(default_factory=dict)  # the same, as JSON
     differences: tuple[str, ...] = ()  # declared metadata vs what was found
+    refused: dict[str, str] = field(default_factory=dict)  # chain -> why the pre-checks refuse it
 
 
 def _declared_single(spec: mujoco.MjSpec, where: str) -> bool:
@@ -166,8 +167,23 @@ def subjects_of_file(
     """The subjects of the model file `path` (module docstring), each prepared (pre-checks
     run). Raises a SimValidateError naming the problem for a model that cannot be judged,
     one with no recognisable chain included (saying what was found)."""
-    where = str(path)
-    spec = load_spec(path)
+    return subjects_of_spec(
+        load_spec(path), where=str(path), name=name, scenario=scenario, chain=chain,
+        drawing=drawing,
+    )  # fmt: skip
+
+
+def subjects_of_spec(
+    spec: mujoco.MjSpec,
+    *,
+    where: str,
+    name: str,
+    scenario: Scenario,
+    chain: Chain[Any] | None = None,
+    drawing: bool = True,
+) -> Found:
+    """`subjects_of_file` of a spec in memory (a model the builder made, say), `where`
+    naming it in messages."""
     if _declared_single(spec, where):
         subject = prepare(
             spec, name=name, where=where, scenario=scenario, chain=chain, drawing=drawing
@@ -190,7 +206,7 @@ def subjects_of_file(
     text += "".join(f"\nchain {n!r} not judged ({PRE_CHECKS}): {why}" for n, why in refused.items())
     if not subjects:
         raise NothingJudgedError(_nothing_judged(where, rec, text), document)
-    return Found(subjects, text, document, tuple(compare_declared(rec, rec.model)))
+    return Found(subjects, text, document, tuple(compare_declared(rec, rec.model)), refused)
 
 
 def _prepared_chains(
