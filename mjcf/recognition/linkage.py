@@ -29,7 +29,7 @@ from analytic.linkage.graph import Joint, LinkageGraph, Prismatic, Revolute
 from analytic.linkage.loops import LoopEquations
 from analytic.linkage.planar import PlanarLinkage, mobility
 from mjcf.errors import ModelGeometryError
-from mjcf.kinds import PLANAR_LINKAGE
+from mjcf.kinds import PLANAR_LINKAGE, make_chain
 from mjcf.metadata import JointMap, Loop, ModelMetadata
 from mjcf.model.constraints import FloatArray
 from mjcf.model.kind_measures import CycleMeasure, Plane
@@ -237,7 +237,9 @@ def linkage_chains(
         held = tuple(i for i in inputs if i != drive)
         try:
             params = flat.to_parameters(graph.held(held), inputs=(drive,), cuts=cuts)
-            chain = flat.chain(params)
+            # Through the records' cache: the builder, the harness and a sweep that recognise
+            # one model each ask for this chain, and its trace costs ~1 s (a five-bar).
+            chain = make_chain(PLANAR_LINKAGE, params)
             chain.input_range(branch=1)  # traced here: a linkage that will not move says so
         except SimValidateError as exc:
             return Refusal(f"a planar linkage driven at {drive!r} that cannot be traced: {exc}")

@@ -30,6 +30,7 @@ from analytic.errors import SimValidateError
 from mjcf.build.builder import build_spec
 from mjcf.kinds import make_chain
 from sim_validate.errors import SweepError
+from sim_validate.harness.found import subjects_of_spec
 from sim_validate.harness.scenario import Scenario
 from sim_validate.harness.subject import Subject, prepare
 from sim_validate.io.supervisor import end_with_parent
@@ -82,8 +83,9 @@ def evaluate_designs(
     slots, subjects = [], []
     for i, d in enumerate(designs):
         try:
-            subjects.append(_subject(d, scenario))
-            slots.append(i)
+            found = _subjects(d, scenario)
+            slots += [i] * len(found)  # a design of several inputs: one subject per input
+            subjects += found
         except SimValidateError as exc:
             failures[i] = f"{type(exc).__name__}: {exc}"
     try:
@@ -97,8 +99,11 @@ def evaluate_designs(
             except SimValidateError as exc:
                 failures[i] = f"{type(exc).__name__}: {exc}"
     for i, judgement in judged:
-        verdicts[i] = judgement.verdicts
-        steps[i] = judgement.steps
+        for name, v in judgement.verdicts.items():  # a design's worst subject per verdict
+            held = verdicts[i].get(name)
+            if held is None or (not v.passed, v.error) > (not held.passed, held.error):
+                verdicts[i][name] = v
+        steps[i] += judgement.steps
     results = []
     for i, d in enumerate(designs):
         v = verdicts[i]
@@ -114,10 +119,12 @@ def _why(v: Verdict) -> str:
     return f"{v.name} error {v.error:.3g} {v.unit} > tolerance {v.tolerance:g}{first}"
 
 
-def _subject(design: Design, scenario: Scenario) -> Subject:
+def _subjects(design: Design, scenario: Scenario) -> list[Subject]:
     """The design's model, built in memory by the project's builder (no files) and
     prepared as a model file is: compiled once with the loop-site sensors (nothing is
-    drawn), its metadata read back and checked, the pre-checks run."""
+    drawn), its metadata read back and checked, the pre-checks run. A chain of several
+    inputs is one subject per input, the others held (`sim_validate.harness.found`), each
+    of which must be judged."""
     built = build_spec(
         make_chain(design.kind, design.parameter_dict()),
         branch=design.branch,
@@ -125,13 +132,16 @@ def _subject(design: Design, scenario: Scenario) -> Subject:
         stroke=design.stroke,
         name=f"{design.kind}-{design.index}",
     )
-    return prepare(
-        built.spec,
-        name=design.kind,
-        where=f"<{design.kind} design #{design.index}>",
-        scenario=scenario,
-        drawing=False,
-    )
+    where = f"<{design.kind} design #{design.index}>"
+    if built.chains:
+        found = subjects_of_spec(
+            built.spec, where=where, name=design.kind, scenario=scenario, drawing=False
+        )
+        if found.refused:
+            chain, why = next(iter(found.refused.items()))
+            raise SweepError(f"{where}: its chain {chain!r} is refused: {why}")
+        return found.subjects
+    return [prepare(built.spec, name=design.kind, where=where, scenario=scenario, drawing=False)]
 
 
 def evaluate_design(design: Design, scenario: Scenario) -> DesignResult:
