@@ -23,7 +23,7 @@ class BundledModel:
     kind: str  # its chain kind (mjcf.kinds)
     parameters: dict[str, float]  # SI units
     branch: Any
-    initial_input: float  # = stroke[0]
+    initial_input: float  # = stroke[0] (a chain of several inputs: within the stroke)
     stroke: tuple[float, float]
     file: str  # file name in the mjcf package
     note: str = ""  # source or rationale of the dimensions, written into the model
@@ -85,6 +85,14 @@ BUNDLED: dict[str, BundledModel] = {
                 "alpha": 3.0,
             },
             (1, -1), 1.55, (1.55, 2.45), "excavator.xml", _EXCAVATOR_NOTE,
+        ),
+        # Symmetric five-bar (mobility two), cranks at 2.14 and 1.0 rad, mirror images: the
+        # left crank's free interval about 2.14 is [1.66, 2.62] (its stroke_around), the
+        # right one's (the left held) [0.52, 1.48]; each driven with the other held.
+        BundledModel(
+            "five-bar", "five-bar",
+            {"l1": 0.3, "l2": 0.15, "l3": 0.3, "l4": 0.3, "l5": 0.15, "theta5": 1.0},
+            1, 2.14, (1.7, 2.6), "five_bar.xml",
         ),
     )
 }  # fmt: skip
