@@ -51,14 +51,14 @@ def free_port() -> int:
 
 
 def renders() -> None:
-    """docs/models/NAME.png for every bundled model."""
+    """docs/models/NAME.png for every bundled model (those of several inputs included)."""
     import mujoco
 
-    from mjcf.bundled import BUNDLED, bundled_path
+    from mjcf.bundled import GENERATED
 
     (DOCS / "models").mkdir(exist_ok=True)
-    for name in BUNDLED:
-        model = mujoco.MjModel.from_xml_path(str(bundled_path(name)))
+    for name, bundled in GENERATED.items():
+        model = mujoco.MjModel.from_xml_path(str(bundled.path))
         model.vis.global_.offwidth, model.vis.global_.offheight = RENDER
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)

@@ -86,16 +86,28 @@ BUNDLED: dict[str, BundledModel] = {
             },
             (1, -1), 1.55, (1.55, 2.45), "excavator.xml", _EXCAVATOR_NOTE,
         ),
+    )
+}  # fmt: skip
+
+# Reference models of chains of several inputs, generated and checked with the others
+# (`python -m mjcf.bundled`) but not yet among those `sim-validate run` judges: each is
+# one subject per input there, and the run's tests, baseline and fault battery still take
+# a bundled model for one chain (their files sit in several_inputs/, outside mjcf/*.xml).
+SEVERAL_INPUTS: dict[str, BundledModel] = {
+    m.name: m
+    for m in (
         # Symmetric five-bar (mobility two), cranks at 2.14 and 1.0 rad, mirror images: the
         # left crank's free interval about 2.14 is [1.66, 2.62] (its stroke_around), the
         # right one's (the left held) [0.52, 1.48]; each driven with the other held.
         BundledModel(
             "five-bar", "five-bar",
             {"l1": 0.3, "l2": 0.15, "l3": 0.3, "l4": 0.3, "l5": 0.15, "theta5": 1.0},
-            1, 2.14, (1.7, 2.6), "five_bar.xml",
+            1, 2.14, (1.7, 2.6), "several_inputs/five_bar.xml",
         ),
     )
 }  # fmt: skip
+# Every model `python -m mjcf.bundled` writes and checks.
+GENERATED: dict[str, BundledModel] = {**BUNDLED, **SEVERAL_INPUTS}
 
 
 def bundled_path(name: str) -> Path:
@@ -166,17 +178,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="compare, do not write")
     args = parser.parse_args(argv)
     if not args.check:
-        for m in BUNDLED.values():
+        for m in GENERATED.values():
             m.build().write(m.path)
             print(f"wrote {m.path}")
         return 0
-    reasons = [r for m in BUNDLED.values() for r in stale_reasons(m)]
+    reasons = [r for m in GENERATED.values() for r in stale_reasons(m)]
     if reasons:
         print("\n".join(reasons))
         if any(r.startswith("out of date:") for r in reasons):
             print("run python -m mjcf.bundled to regenerate them from the builder")
         return 1
-    files = ", ".join(m.file for m in BUNDLED.values())
+    files = ", ".join(m.file for m in GENERATED.values())
     print(f"the bundled models are current: {files} are the builder's models")
     return 0
 

@@ -13,7 +13,8 @@ import pytest
 
 from analytic import CylinderCrank, FourBar, ParameterError, Series, SliderCrank
 from analytic.chain import Chain
-from mjcf.bundled import BUNDLED
+from analytic.five_bar import FiveBar
+from mjcf.bundled import BUNDLED, GENERATED
 from mjcf.kinds import KINDS, KindRecord, make_chain, parameter_units, record_of
 from sim_validate.verdicts.pipeline import EXTRA_SCENARIOS
 
@@ -23,6 +24,7 @@ EXAMPLES: dict[str, dict[str, float]] = {
     "cylinder-crank": {"l1": 1.0, "l2": 0.4, "e": 0.1},
     "four-bar": {"l1": 4.0, "l2": 1.0, "l3": 4.0, "l4": 3.0},
     "slider-crank": {"l2": 1.0, "l3": 3.0, "e": 0.5},
+    "five-bar": {"l1": 0.3, "l2": 0.15, "l3": 0.3, "l4": 0.3, "l5": 0.15, "theta5": 1.0},
     "excavator": {
         "l1": 1.0,
         "l2": 0.4,
@@ -54,7 +56,7 @@ def test_record_is_complete(kind: str) -> None:
         assert callable(lazy.resolve()), lazy
     assert set(record.scenarios) <= set(EXTRA_SCENARIOS)
     assert record.ranges.draw is not None
-    bundled = [m for m in BUNDLED.values() if m.kind == kind]
+    bundled = [m for m in GENERATED.values() if m.kind == kind]
     assert len(bundled) >= 1, f"no bundled model of {kind}"
 
 
@@ -111,6 +113,7 @@ def test_bad_kind_requests_raise_parameter_error(build: Callable[[], Any], match
 # the bundled list.
 ALLOWED = {
     "analytic/cylinder_crank.py",
+    "analytic/five_bar.py",
     "analytic/four_bar.py",
     "analytic/slider_crank.py",
     "mjcf/kinds.py",
@@ -165,6 +168,7 @@ def _chain_methods() -> list[str]:
         CylinderCrank(1.0, 0.4, 0.1),
         FourBar(4.0, 1.0, 4.0, 3.0),
         SliderCrank(1.0, 3.0, 0.5),
+        FiveBar(0.3, 0.15, 0.3, 0.3, 0.15, 1.0),
         make_chain("excavator", EXAMPLES["excavator"]),
     ],
     ids=lambda c: type(c).__name__,

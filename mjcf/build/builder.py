@@ -38,7 +38,7 @@ from mjcf.errors import ModelCompileError
 from mjcf.kinds import kind_record, make_chain, record_of
 from mjcf.metadata import ModelMetadata
 from mjcf.build.servo import SERVO_HZ, ServoGains, holding_timestep, servo_gains
-from mjcf.build.strokes import default_stroke
+from mjcf.build.strokes import default_stroke, default_strokes
 from mjcf.build.xml_writer import to_xml
 
 # --- simulation settings -----------------------------------------------------------
@@ -336,6 +336,32 @@ def build_spec(
 # --- new models ------------------------------------------------------------------
 
 
+def _several_inputs(
+    chain: Chain[Any],
+    branch: Any,
+    stroke: tuple[float, float] | None,
+    initial_input: float | None,
+    name: str,
+) -> BuiltModel:
+    """The model of a chain of several inputs, started mid-stroke (the others are driven
+    from there with this one held: at an end of its stroke it would be at a singular
+    pose). Without a given stroke, the first default stroke (widest first) from whose
+    middle the other inputs can be driven; the last refusal if none."""
+    strokes = [stroke] if stroke is not None else default_strokes(chain, branch=branch)
+    if not strokes:
+        default_stroke(chain, branch=branch)  # raises, saying why
+    refusal: ParameterError | None = None
+    for s in strokes:
+        x0 = 0.5 * (s[0] + s[1]) if initial_input is None else initial_input
+        try:
+            return build_spec(chain, branch=branch, initial_input=x0, stroke=s, name=name)
+        except ParameterError as exc:
+            refusal = exc
+    assert refusal is not None
+    raise refusal
+
+
+
 def new_model(
     kind: str,
     parameters: dict[str, float],
@@ -354,20 +380,14 @@ def new_model(
     chain = make_chain(kind, parameters)
     if branch is None:
         branch = kind_record(kind).default_branch
-    if stroke is None:
-        stroke = default_stroke(chain, branch=branch)
-    if initial_input is None:
-        # A chain of several inputs starts mid-stroke: the others are driven from there
-        # with this one held, and a held input at an end of its stroke is a singular pose.
-        several = kind_record(kind).other_servos is not None
-        initial_input = 0.5 * (stroke[0] + stroke[1]) if several else stroke[0]
-    built = build_spec(
-        chain,
-        branch=branch,
-        initial_input=initial_input,
-        stroke=stroke,
-        name=name or kind,
-    )
+    if kind_record(kind).other_servos is None:
+        stroke = stroke or default_stroke(chain, branch=branch)
+        x0 = stroke[0] if initial_input is None else initial_input
+        built = build_spec(
+            chain, branch=branch, initial_input=x0, stroke=stroke, name=name or kind
+        )
+    else:  # several inputs: each stroke about the others' held, singularity-free, values
+        built = _several_inputs(chain, branch, stroke, initial_input, name or kind)
     if path is not None:
         built.write(path)
     return built

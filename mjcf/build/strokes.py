@@ -63,6 +63,16 @@ def default_stroke(chain: Chain[Any], *, branch: Any) -> tuple[float, float]:
     return clamp_rotary(chain, (a + margin, b - margin))
 
 
+def default_strokes(chain: Chain[Any], *, branch: Any) -> list[tuple[float, float]]:
+    """`default_stroke` in every singularity-free interval wide enough, widest first (a
+    chain of several inputs takes the first from which its other inputs can be driven)."""
+    lo, hi = chain.input_range(branch=branch)
+    margin = STROKE_CLEARANCE * (hi - lo)
+    wide = [(a, b) for a, b in free_intervals(chain, branch) if b - margin > a + margin]
+    wide.sort(key=lambda ab: ab[0] - ab[1])
+    return [clamp_rotary(chain, (a + margin, b - margin)) for a, b in wide]
+
+
 def stroke_around(chain: Chain[Any], *, branch: Any, x0: float) -> tuple[float, float]:
     """A stroke centred on `x0` (an input held there while another is driven: it must
     start where it is): within the singularity-free interval holding x0, kept

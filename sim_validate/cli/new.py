@@ -124,8 +124,8 @@ def _check_would_accept(built: Any, kind: str, params: dict[str, float], out: Pa
     """UsageError, nothing written, for a model `sim-validate check` would refuse: its
     pre-checks (assembly, mobility, roles, stroke) run on the built model in memory."""
     from analytic.errors import SimValidateError
-    from sim_validate.harness.scenario import Scenario
     from sim_validate.harness.found import subjects_of_spec
+    from sim_validate.harness.scenario import Scenario
 
     try:
         found = subjects_of_spec(

@@ -83,9 +83,9 @@ def evaluate_designs(
     slots, subjects = [], []
     for i, d in enumerate(designs):
         try:
-            found = _subjects(d, scenario)
-            slots += [i] * len(found)  # a design of several inputs: one subject per input
-            subjects += found
+            prepared = _subjects(d, scenario)
+            slots += [i] * len(prepared)  # a design of several inputs: one subject per input
+            subjects += prepared
         except SimValidateError as exc:
             failures[i] = f"{type(exc).__name__}: {exc}"
     try:
@@ -99,10 +99,13 @@ def evaluate_designs(
             except SimValidateError as exc:
                 failures[i] = f"{type(exc).__name__}: {exc}"
     for i, judgement in judged:
-        for name, v in judgement.verdicts.items():  # a design's worst subject per verdict
+        for name, verdict in judgement.verdicts.items():  # a design's worst subject's
             held = verdicts[i].get(name)
-            if held is None or (not v.passed, v.error) > (not held.passed, held.error):
-                verdicts[i][name] = v
+            if held is None or (not verdict.passed, verdict.error) > (
+                not held.passed,
+                held.error,
+            ):
+                verdicts[i][name] = verdict
         steps[i] += judgement.steps
     results = []
     for i, d in enumerate(designs):
