@@ -165,29 +165,6 @@ KINDS: dict[str, KindRecord] = {
             scenarios=(DEAD_CENTRE,),
         ),
         KindRecord(
-            name=FiveBar.kind,
-            description="5R, mobility two: ground l1, left crank l2 (input theta2), couplers "
-            "l3 and l4, right crank l5 (second input, at theta5); each crank its own servo",
-            parameters={
-                "l1": _m("ground link O1-O5: left crank pivot to right crank pivot"),
-                "l2": _m("left crank O1-A (the first input, angle theta2)"),
-                "l3": _m("left coupler A-C"),
-                "l4": _m("right coupler B-C"),
-                "l5": _m("right crank O5-B (the second input)"),
-                "theta5": Parameter("rad", "initial angle of the right crank (from +x)"),
-            },
-            make=lambda p: FiveBar(p["l1"], p["l2"], p["l3"], p["l4"], p["l5"], p["theta5"]),
-            default_branch=1,
-            topology=LazyFunction("mjcf.build.topologies", "five_bar"),
-            actuator="left_servo",
-            # Models of it are recognised as planar linkages (one chain per input); no
-            # loop signature of its own.
-            measure=LazyFunction("mjcf.recognition.linkage", "no_topology"),
-            ranges=design_ranges.FIVE_BAR,
-            signature=Signature(),
-            other_servos=LazyFunction("mjcf.build.inputs", "five_bar_servos"),
-        ),
-        KindRecord(
             name=FourBar.kind,
             description="4R: ground l1, crank l2 (input theta2), coupler l3, rocker l4",
             parameters={
@@ -263,6 +240,29 @@ KINDS: dict[str, KindRecord] = {
                 },
                 parts=(CylinderCrank.kind, FourBar.kind),
             ),
+        ),
+        KindRecord(
+            name=FiveBar.kind,
+            description="5R, mobility two: ground l1, left crank l2 (input theta2), couplers "
+            "l3 and l4, right crank l5 (second input, at theta5); each crank its own servo",
+            parameters={
+                "l1": _m("ground link O1-O5: left crank pivot to right crank pivot"),
+                "l2": _m("left crank O1-A (the first input, angle theta2)"),
+                "l3": _m("left coupler A-C"),
+                "l4": _m("right coupler B-C"),
+                "l5": _m("right crank O5-B (the second input)"),
+                "theta5": Parameter("rad", "initial angle of the right crank (from +x)"),
+            },
+            make=lambda p: FiveBar(p["l1"], p["l2"], p["l3"], p["l4"], p["l5"], p["theta5"]),
+            default_branch=1,
+            topology=LazyFunction("mjcf.build.topologies", "five_bar"),
+            actuator="left_servo",
+            # Models of it are recognised as planar linkages (one chain per input); no
+            # loop signature of its own.
+            measure=LazyFunction("mjcf.recognition.linkage", "no_topology"),
+            ranges=design_ranges.FIVE_BAR,
+            signature=Signature(),
+            other_servos=LazyFunction("mjcf.build.inputs", "five_bar_servos"),
         ),
     )
 }
