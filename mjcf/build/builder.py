@@ -166,10 +166,16 @@ def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) 
     dt = holding_timestep(gains, TIMESTEP)
     if dt == TIMESTEP:
         return gains
+    set_timestep(spec, dt)
+    return _servo_gains(spec, meta, chain)
+
+
+def set_timestep(spec: mujoco.MjSpec, dt: float) -> None:
+    """The model's timestep set to `dt` [s], the closures' solref scaled with it (k by
+    1 / dt^2, b by 1 / dt from TIMESTEP: the same impedance per step)."""
     spec.option.timestep = dt
     ratio = TIMESTEP / dt
     spec.find_default("loop").equality.solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
-    return _servo_gains(spec, meta, chain)
 
 
 def _bounds(
