@@ -127,6 +127,7 @@ def test_the_bundled_five_bar_passes_on_both_inputs() -> None:
     found = subjects_of_file(bundled.path, name="five-bar", scenario=scenario, drawing=False)
     assert [s.name for s in found.subjects] == ["five-bar-left_crank", "five-bar-right_crank"]
     assert found.refused == {}
+    assert found.differences == ()  # what it declares is what recognition finds
     for judgement in pipeline.judge(found.subjects, scenario, extra_scenarios=False):
         assert set(judgement.verdicts) == {"geometry", "kinematics", "dynamics"}
         for v in judgement.verdicts.values():
