@@ -138,20 +138,20 @@ def free_port() -> int:
 
 
 def renders() -> None:
-    """docs/models/NAME.png for every bundled model: on a light background, centred on
-    the mechanism (cropped to the drawn geoms' extent, found by segmentation), labelled
-    with the model's name and parameters."""
+    """docs/models/NAME.png for every bundled model (those of several inputs included): on a
+    light background, centred on the mechanism (cropped to the drawn geoms' extent, found by
+    segmentation), labelled with the model's name and parameters."""
     import mujoco
     import numpy as np
     from PIL import Image, ImageDraw, ImageFont
 
-    from mjcf.bundled import BUNDLED, bundled_path
+    from mjcf.bundled import GENERATED
     from mjcf.model.custom_fields import read_metadata
 
     (DOCS / "models").mkdir(exist_ok=True)
     width, height = RENDER[0] * SUPERSAMPLE, RENDER[1] * SUPERSAMPLE
-    for name in BUNDLED:
-        spec = mujoco.MjSpec.from_file(str(bundled_path(name)))
+    for name, bundled in GENERATED.items():
+        spec = mujoco.MjSpec.from_file(str(bundled.path))
         spec.add_texture(
             name="docs_background", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
             builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT, rgb1=BACKGROUND, rgb2=BACKGROUND,

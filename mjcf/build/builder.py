@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from mjcf.errors import ModelCompileError
 from mjcf.kinds import kind_record, make_chain, record_of
 from mjcf.metadata import ModelMetadata
 from mjcf.build.servo import SERVO_HZ, ServoGains, holding_timestep, servo_gains
-from mjcf.build.strokes import default_stroke
+from mjcf.build.strokes import default_stroke, default_strokes
 from mjcf.build.xml_writer import to_xml
 
 # --- simulation settings -----------------------------------------------------------
@@ -166,6 +166,13 @@ def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) 
     dt = holding_timestep(gains, TIMESTEP)
     if dt == TIMESTEP:
         return gains
+    set_timestep(spec, dt)
+    return _servo_gains(spec, meta, chain)
+
+
+def set_timestep(spec: mujoco.MjSpec, dt: float) -> None:
+    """The model's timestep set to `dt` [s], the closures' solref scaled with it (k by
+    1 / dt^2, b by 1 / dt from TIMESTEP: the same impedance per step)."""
     spec.option.timestep = dt
     ratio = TIMESTEP / dt
     solref = [SOLREF[0] * ratio**2, SOLREF[1] * ratio]
@@ -177,7 +184,6 @@ def _holding_servo(spec: mujoco.MjSpec, meta: ModelMetadata, chain: Chain[Any]) 
     for eq in spec.equalities:
         if eq.classname.name == "loop":
             eq.solref = solref
-    return _servo_gains(spec, meta, chain)
 
 
 def _bounds(
@@ -191,12 +197,14 @@ def _bounds(
 
 @dataclass(frozen=True)
 class BuiltModel:
-    """A built model: the spec, the metadata written into it, and the comments its XML
-    carries ((tag, name) -> text)."""
+    """A built model: the spec, the metadata of its kind's chain, and the comments its XML
+    carries ((tag, name) -> text). That metadata is written into it, unless the chain has
+    more than one input: then `chains`, each input's chain as recognised (mjcf.build.inputs)."""
 
     spec: mujoco.MjSpec
     metadata: ModelMetadata
     comments: dict[tuple[str, str], str]
+    chains: dict[str, ModelMetadata] = field(default_factory=dict)
 
     def xml(self) -> str:
         """The MJCF text, full precision, with the comments."""
@@ -327,12 +335,45 @@ def build_spec(
         loops=tuple(a.loops),
     )
     gains = _add_input_servo(spec, metadata, chain, inputs[0].offset)
-    write_metadata(spec, metadata)
+    chains: dict[str, ModelMetadata] = {}
+    if record.other_servos is not None:  # mobility > 1: one chain per input, as recognised
+        from mjcf.build.inputs import annotated
+
+        record.other_servos(spec, chain, branch=branch, x0=x0)
+        spec, chains = annotated(spec, actuator)
+    else:
+        write_metadata(spec, metadata)
     comments = _describe(spec, metadata, chain, note, a.comments, gains)
-    return BuiltModel(spec, metadata, comments)
+    return BuiltModel(spec, metadata, comments, chains)
 
 
 # --- new models ------------------------------------------------------------------
+
+
+def _several_inputs(
+    chain: Chain[Any],
+    branch: Any,
+    stroke: tuple[float, float] | None,
+    initial_input: float | None,
+    name: str,
+) -> BuiltModel:
+    """The model of a chain of several inputs, started mid-stroke (the others are driven
+    from there with this one held: at an end of its stroke it would be at a singular
+    pose). Without a given stroke, the first default stroke (widest first) from whose
+    middle the other inputs can be driven; the last refusal if none."""
+    strokes = [stroke] if stroke is not None else default_strokes(chain, branch=branch)
+    if not strokes:
+        default_stroke(chain, branch=branch)  # raises, saying why
+    refusal: ParameterError | None = None
+    for s in strokes:
+        x0 = 0.5 * (s[0] + s[1]) if initial_input is None else initial_input
+        try:
+            return build_spec(chain, branch=branch, initial_input=x0, stroke=s, name=name)
+        except ParameterError as exc:
+            refusal = exc
+    assert refusal is not None
+    raise refusal
+
 
 
 def new_model(
@@ -348,20 +389,20 @@ def new_model(
     """The model of a `kind` chain with `parameters` (SI units), written to `path` if
     given. Defaults: the kind's default branch (mjcf.kinds), stroke =
     default_stroke(chain) (around the initial input, when given), initial input = the
-    stroke's lower end. ParameterError (from
+    stroke's lower end (its middle for a chain of several inputs). ParameterError (from
     analytic) for parameters that cannot assemble or an unknown kind."""
     chain = make_chain(kind, parameters)
     if branch is None:
         branch = kind_record(kind).default_branch
-    if stroke is None:
-        stroke = default_stroke(chain, branch=branch, around=initial_input)
-    built = build_spec(
-        chain,
-        branch=branch,
-        initial_input=stroke[0] if initial_input is None else initial_input,
-        stroke=stroke,
-        name=name or kind,
-    )
+    if kind_record(kind).other_servos is None:
+        if stroke is None:
+            stroke = default_stroke(chain, branch=branch, around=initial_input)
+        x0 = stroke[0] if initial_input is None else initial_input
+        built = build_spec(
+            chain, branch=branch, initial_input=x0, stroke=stroke, name=name or kind
+        )
+    else:  # several inputs: each stroke about the others' held, singularity-free, values
+        built = _several_inputs(chain, branch, stroke, initial_input, name or kind)
     if path is not None:
         built.write(path)
     return built
