@@ -32,14 +32,14 @@ import numpy as np
 from analytic.chain import Chain
 from analytic.errors import ParameterError
 from mjcf.build.assembly import COLOURS, Assembly, density
-from mjcf.io.atomic import write_text
-from mjcf.model.custom_fields import write_metadata
-from mjcf.errors import ModelCompileError
-from mjcf.kinds import kind_record, make_chain, record_of
-from mjcf.metadata import ModelMetadata
 from mjcf.build.servo import SERVO_HZ, ServoGains, holding_timestep, servo_gains
 from mjcf.build.strokes import default_stroke, default_strokes
 from mjcf.build.xml_writer import to_xml
+from mjcf.errors import ModelCompileError
+from mjcf.io.atomic import write_text
+from mjcf.kinds import kind_record, make_chain, record_of
+from mjcf.metadata import ModelMetadata
+from mjcf.model.custom_fields import write_metadata
 
 # --- simulation settings -----------------------------------------------------------
 
@@ -375,7 +375,6 @@ def _several_inputs(
     raise refusal
 
 
-
 def new_model(
     kind: str,
     parameters: dict[str, float],
@@ -398,9 +397,7 @@ def new_model(
         if stroke is None:
             stroke = default_stroke(chain, branch=branch, around=initial_input)
         x0 = stroke[0] if initial_input is None else initial_input
-        built = build_spec(
-            chain, branch=branch, initial_input=x0, stroke=stroke, name=name or kind
-        )
+        built = build_spec(chain, branch=branch, initial_input=x0, stroke=stroke, name=name or kind)
     else:  # several inputs: each stroke about the others' held, singularity-free, values
         built = _several_inputs(chain, branch, stroke, initial_input, name or kind)
     if path is not None:

@@ -20,7 +20,8 @@ from analytic.four_bar import FourBar, GrashofClass
 from analytic.series import Series
 from mjcf.build.strokes import free_interval, stroke_around
 
-# Probability that a stroke end is drawn within NEAR_GAP of a singularity (sim_validate.studies.designs).
+# Probability that a stroke end is drawn within NEAR_GAP of a singularity
+# (sim_validate.studies.designs).
 NEAR_SINGULAR = 0.3
 
 
@@ -48,7 +49,8 @@ class ParameterRanges:
     branch: Callable[[np.random.Generator], Any] = _either_branch
     accept: Callable[[Chain[Any]], bool] = _any
     near_singular: float = NEAR_SINGULAR  # probability that a stroke end is near a singularity
-    # The input range a design's free interval must cover MIN_FREE of (sim_validate.studies.designs).
+    # The input range a design's free interval must cover MIN_FREE of
+    # (sim_validate.studies.designs).
     reference_range: Callable[[Chain[Any]], tuple[float, float]] = _whole_range
 
 
@@ -106,7 +108,9 @@ def _both_cranks_drivable(chain: Chain[Any]) -> bool:
     for branch in five_bar.branches():
         lo, hi = free_interval(five_bar, branch)
         span = hi - lo
-        for x in np.linspace(lo + FIVE_BAR_EDGE * span, hi - FIVE_BAR_EDGE * span, FIVE_BAR_SAMPLES):
+        for x in np.linspace(
+            lo + FIVE_BAR_EDGE * span, hi - FIVE_BAR_EDGE * span, FIVE_BAR_SAMPLES
+        ):
             mirrored, b = other_input(five_bar, float(x), branch=branch)
             try:
                 stroke_around(mirrored, branch=b, x0=np.pi - five_bar.theta5)

@@ -31,9 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from analytic.chain import Chain
+from mjcf.metadata import ModelMetadata
 from mjcf.model.constraints import equality_jacobian, mobilities_and_null_vectors
 from mjcf.model.measure import pose_qpos
-from mjcf.metadata import ModelMetadata
 
 FloatArray = NDArray[np.float64]
 

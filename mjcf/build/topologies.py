@@ -311,9 +311,7 @@ def five_bar(a: Assembly, stroke: tuple[float, float]) -> None:
     a.capsule("left_crank", "left_crank", a.p("O1"), a.p("A"), "crank")
     a.site("left_crank", "A_left_crank", "A")
     a.body("left_coupler", "left_crank", "A")
-    a.hinge(
-        "left_coupler", "left_coupler_hinge", role="coupler", coordinate="theta3", rel="theta2"
-    )
+    a.hinge("left_coupler", "left_coupler_hinge", role="coupler", coordinate="theta3", rel="theta2")
     a.capsule("left_coupler", "left_coupler", a.p("A"), a.p("C"), "link")
     c_left = a.site("left_coupler", "C_left_coupler", "C")
     a.body("right_crank", "world", "O5")
