@@ -191,7 +191,7 @@ def _zero_length(t: str) -> tuple[str, tuple[str, ...]]:
 
 def _unknown_kind(t: str) -> tuple[str, tuple[str, ...]]:
     known = "known kinds: 'cylinder-crank', 'four-bar'"
-    return set_field(t, "kind", "five-bar"), ("'five-bar'", known)
+    return set_field(t, "kind", "scissor-lift"), ("'scissor-lift'", known)
 
 
 def _bad_branch(t: str) -> tuple[str, tuple[str, ...]]:
@@ -293,8 +293,8 @@ GENERIC: tuple[Case, ...] = (
     Case("target-in-two-units", ("run", "four-bar", "slider-crank", "--out", "out", "--target",
                                  "2"), ("slider_crank.xml", "stroke target 2 m", "outside")),
     Case("check-two-models", ("check", "a.xml", "b.xml"), ("unrecognized arguments: b.xml",)),
-    Case("new-unknown-kind", ("new", "five-bar", "-o", "new.xml", "--l1", "1"),
-         ("invalid choice: 'five-bar'", "cylinder-crank", "excavator")),
+    Case("new-unknown-kind", ("new", "scissor-lift", "-o", "new.xml", "--l1", "1"),
+         ("invalid choice: 'scissor-lift'", "cylinder-crank", "excavator")),
     Case("new-no-parameters", NEW, ("missing l1, l2, e",)),
     Case("new-missing-parameter", (*NEW, "--l1", "0.5", "--l2", "0.3"), ("missing e",)),
     Case("new-parameter-without-value", (*NEW, "--l1", "0.5", "--l2", "0.3", "--e"),

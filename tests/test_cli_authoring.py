@@ -39,12 +39,12 @@ def test_new_refuses_what_check_would_refuse(
     tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from mjcf.errors import MetadataError
-    from sim_validate.harness import subject
+    from sim_validate.harness import found
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise MetadataError("mobility is 0, not 1")
 
-    monkeypatch.setattr(subject, "prepare", refuse)
+    monkeypatch.setattr(found, "prepare", refuse)  # check's pre-checks, as found.py calls them
     out = tmp_path / "fb.xml"
     result = run_main(["new", "four-bar", "--l1", "0.5", "--l2", "0.2", "--l3", "0.6",
                        "--l4", "0.4", "-o", str(out)], capfd)  # fmt: skip

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from mjcf import bundled
-from mjcf.bundled import BUNDLED, LOOP_RESIDUAL_TOL, main, stale_reasons
+from mjcf.bundled import BUNDLED, GENERATED, LOOP_RESIDUAL_TOL, main, stale_reasons
 from mjcf.model.model_diff import ABSENT, model_differences, numbers_close, values_close
 
 NANOMETRE = 1e-9  # [m]: the smallest moved length --check must name
@@ -22,7 +22,8 @@ _NUMBER = re.compile(r"(?<![\w.])-?\d+\.\d+(?:e[-+]?\d+)?(?![\w.])")
 @pytest.fixture
 def model_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """A copy of the bundled model files that mjcf.bundled reads instead of its own."""
-    for m in BUNDLED.values():
+    for m in GENERATED.values():  # the several-input models in their subfolder too
+        (tmp_path / m.file).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(m.path, tmp_path / m.file)
     monkeypatch.setattr(bundled, "MODEL_DIR", tmp_path)
     return tmp_path
